@@ -1,0 +1,30 @@
+# Two commands do all the set-up: `make demo` and `make test` (see README.md).
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: demo test test-all bench venv clean
+
+venv: $(STAMP)
+
+$(STAMP): setup.py setup.cfg package.xml
+	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/rpc-demo --out out
+
+test: $(STAMP)
+	$(VPY) -m pytest -q test
+
+test-all: $(STAMP)
+	$(VPY) -m pytest -q -m '' test
+
+bench: $(STAMP)
+	for f in bench/bench_*.py; do echo "== $$f"; $(VPY) $$f || exit 1; done
+
+clean:
+	rm -rf $(VENV) out build install log *.egg-info
