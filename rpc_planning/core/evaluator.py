@@ -1,0 +1,258 @@
+"""Objective and constraints of the time-interval optimisation (thesis section 5.2.2).
+
+For a batch of interval vectors ``h`` (n_cand, n_int) the evaluator builds the splines, samples
+each one uniformly, computes the joint torques by inverse dynamics and the actuator forces
+F = J tau (Eq. 5.50), and returns the objective and every constraint family separately.
+
+Quadrature: each candidate is sampled at ``n_samples`` (odd) uniform instants over its own
+duration T and integrals use the composite Simpson rule, error O((T / n)^4 max |f''''|).
+With the default 101 samples the T5 objective agrees with a 2001-sample Simpson value to
+better than 1e-6 relative (test_trajectory_optimisation.py).
+"""
+import dataclasses
+
+import numpy as np
+from scipy.integrate import simpson
+
+from rpc_planning.core.errors import InvalidInputError
+from rpc_planning.core.trajectory import interpolate
+
+OBJECTIVES = ('force', 'force_inertial', 'time', 'time_jerk')
+CONSTRAINT_FAMILIES = ('joint_limits', 'velocity', 'velocity_min', 'acceleration', 'jerk',
+                       'torque', 'collision')
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """Result of evaluating a batch of candidates.
+
+    Attributes
+    ----------
+    objective : ndarray, shape (n_cand,)
+    violations : dict of str -> ndarray, shape (n_cand,)
+        Normalised violation per constraint family (0 = satisfied): the largest relative
+        excess over all joints and samples, e.g. max |v| / v_max - 1.
+    total_violation : ndarray, shape (n_cand,)
+    """
+
+    objective: np.ndarray
+    violations: dict
+    total_violation: np.ndarray
+    margins: dict = None
+
+
+def stribeck_violation(velocity, v_min):
+    """Minimum-velocity rule of Eq. 5.55 with its direction-change exemption (Fig. 5.10).
+
+    Between t1 (the first sample with |v| >= v_min) and t2 (the last), the speed must stay at
+    or above v_min, except in a low-speed run during which the joint reverses, i.e. when the
+    samples just before and just after the run have opposite signs.
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (n_cand, n_t, n_j)
+    v_min : ndarray, shape (n_j,)
+
+    Returns
+    -------
+    ndarray, shape (n_cand,)
+        max over joints and samples of (v_min - |v|) / v_min where violated.
+    """
+    n_t = velocity.shape[1]
+    fast = np.abs(velocity) >= v_min
+    idx = np.arange(n_t)[None, :, None]
+    big = n_t + 1
+    # Index of the previous / next fast sample for every sample (forward / backward fill).
+    prev_fast = np.maximum.accumulate(np.where(fast, idx, -1), axis=1)
+    next_fast = np.flip(np.minimum.accumulate(np.flip(np.where(fast, idx, big), 1), 1), 1)
+    inside = (prev_fast >= 0) & (next_fast < big)       # between t1 and t2
+    sign = np.sign(velocity)
+    take = np.take_along_axis
+    sign_before = take(sign, np.clip(prev_fast, 0, n_t - 1), axis=1)
+    sign_after = take(sign, np.clip(next_fast, 0, n_t - 1), axis=1)
+    reversing = sign_before != sign_after
+    bad = inside & ~fast & ~reversing
+    excess = np.where(bad, (v_min - np.abs(velocity)) / v_min, 0.0)
+    return excess.max(axis=(1, 2))
+
+
+class TrajectoryEvaluator:
+    """Evaluates candidate interval vectors for one set of joint-space waypoints.
+
+    Parameters
+    ----------
+    robot : RpcRobot
+    waypoints : ndarray, shape (n_wp, 5)
+    degree : {5, 7}
+    objective : str
+        One of :data:`OBJECTIVES`.
+    n_samples : int
+        Odd number of uniform samples per candidate.
+    collision_checks : list of callable, optional
+        Each maps joint samples (n_cand, n_t, 5) to a violation (n_cand,) >= 0 (Eq. 5.52-5.54).
+    start_derivatives, end_derivatives : ndarray, shape (3, 5), optional
+        Boundary velocity, acceleration and jerk.
+    time_weight : float
+        Weight of total time in ``time_jerk`` (Gasparetto-Zanotto: w_T T + w_J int jerk^2).
+    """
+
+    def __init__(self, robot, waypoints, degree=5, objective='force', n_samples=101,
+                 collision_checks=None, start_derivatives=None, end_derivatives=None,
+                 time_weight=1.0, limits=None):
+        if objective not in OBJECTIVES:
+            raise InvalidInputError(f'unknown objective {objective!r}; use one of {OBJECTIVES}')
+        if degree not in (5, 7):
+            raise InvalidInputError(f'spline degree must be 5 or 7, got {degree}')
+        self.robot = robot
+        self.waypoints = np.asarray(waypoints, dtype=float)
+        self.degree = degree
+        self.objective_name = objective
+        self.n_samples = int(n_samples) | 1
+        self.collision_checks = list(collision_checks or [])
+        self.start_derivatives = start_derivatives
+        self.end_derivatives = end_derivatives
+        self.time_weight = time_weight
+        self.limits = limits or robot.limits
+        self.evaluations = 0
+
+    # ------------------------------------------------------------------ bounds
+    def interval_bounds(self):
+        """Lateral bounds of the intervals (Eq. 5.51).
+
+        Lower: h_i >= max_j |q_{j,i+1} - q_{j,i}| / v_max,j. Upper: the time to cover the
+        same gap at the Stribeck minimum velocity v_min (moving slower would violate Eq. 5.55
+        on average), and never below 2x the lower bound.
+
+        Returns
+        -------
+        ndarray, shape (2, n_int)
+        """
+        gap = np.abs(np.diff(self.waypoints, axis=0))
+        lower = np.max(gap / self.limits.velocity_max, axis=1)
+        upper = np.max(gap / self.limits.velocity_min, axis=1)
+        lower = np.maximum(lower, 1e-3)
+        upper = np.maximum(upper, 2.0 * lower)
+        return np.stack((lower, upper))
+
+    # ------------------------------------------------------------------ evaluation
+    def splines(self, h):
+        return interpolate(self.waypoints, h, self.degree, self.start_derivatives,
+                           self.end_derivatives)
+
+    def sample(self, h, n_samples=None):
+        """Dense samples of the candidates.
+
+        Returns
+        -------
+        t : ndarray, shape (n_cand, n_t)
+        states : ndarray, shape (4, n_cand, n_t, 5)
+            q, qd, qdd, jerk.
+        tau : ndarray, shape (n_cand, n_t, 5)
+            Joint torques/forces of the rigid-body model (gravity included).
+        """
+        spline = self.splines(h)
+        t, states = spline.sample(n_samples or self.n_samples)
+        tau = self.robot.inverse_dynamics(states[0], states[1], states[2])
+        return t, states, tau
+
+    def __call__(self, h):
+        """Evaluate a batch; ``h`` has shape (n_cand, n_int). Returns :class:`Evaluation`."""
+        h = np.atleast_2d(np.asarray(h, dtype=float))
+        self.evaluations += h.shape[0]
+        t, states, tau = self.sample(h)
+        return self.evaluate_samples(t, states, tau)
+
+    def evaluate_samples(self, t, states, tau):
+        q, qd, qdd, jerk = states
+        robot = self.robot
+        lim = self.limits
+        duration = t[:, -1] - t[:, 0]
+        name = self.objective_name
+        if name == 'force':
+            force = robot.actuator_forces(tau)
+            objective = simpson(np.sum(force ** 2, axis=-1), x=t, axis=1)   # Eq. 5.45
+        elif name == 'force_inertial':
+            tau_in = tau - robot.gravity(q)
+            objective = simpson(np.sum(robot.actuator_forces(tau_in) ** 2, -1), x=t, axis=1)
+        elif name == 'time':
+            objective = duration.copy()
+        else:  # time_jerk: normalise jerk by its limit so the joints weigh alike
+            jerk_sq = np.sum((jerk / lim.jerk_max) ** 2, axis=-1)
+            objective = self.time_weight * duration + simpson(jerk_sq, x=t, axis=1)
+        lower, upper = robot.joint_limits
+        span = upper - lower
+
+        def excess(value, limit):
+            return np.max(np.abs(value) / limit - 1.0, axis=(1, 2))
+
+        # Margins: > 0 violated, <= 0 satisfied (unclipped, so SLSQP sees a gradient).
+        margins = {
+            'joint_limits': np.max(np.maximum(lower - q, q - upper) / span, axis=(1, 2)),
+            'velocity': excess(qd, lim.velocity_max),
+            'velocity_min': stribeck_violation(qd, lim.velocity_min),
+            'acceleration': excess(qdd, lim.acceleration_max),
+            'jerk': excess(jerk, lim.jerk_max),
+            'torque': excess(tau, lim.torque_max),
+        }
+        collision = np.zeros(q.shape[0])
+        for check in self.collision_checks:
+            collision = np.maximum(collision, check(q))
+        margins['collision'] = collision
+        violations = {k: np.clip(m, 0.0, None) for k, m in margins.items()}
+        total = np.sum(np.stack(list(violations.values())), axis=0)
+        return Evaluation(objective=objective, violations=violations, total_violation=total,
+                          margins=margins)
+
+    def problem(self):
+        """The optimiser-facing callable: X (n_pop, n_int) -> (objective, violation)."""
+        return IntervalProblem(self)
+
+    def peaks(self, h, n_samples=None):
+        """Peak |velocity|, |acceleration|, |jerk|, |torque| per joint of one candidate."""
+        _, states, tau = self.sample(np.atleast_2d(h), n_samples)
+        return dict(velocity=np.abs(states[1][0]).max(0), acceleration=np.abs(states[2][0]).max(0),
+                    jerk=np.abs(states[3][0]).max(0), torque=np.abs(tau[0]).max(0))
+
+
+class IntervalProblem:
+    """Adapter from :class:`TrajectoryEvaluator` to the optimiser contract (optim.base)."""
+
+    def __init__(self, evaluator):
+        self.evaluator = evaluator
+
+    def __call__(self, x):
+        ev = self.evaluator(x)
+        return ev.objective, ev.total_violation
+
+    def detailed(self, x):
+        """Objective, violation and the margins of every family, shape (n, n_families)."""
+        ev = self.evaluator(x)
+        margins = np.stack([ev.margins[k] for k in CONSTRAINT_FAMILIES], axis=1)
+        return ev.objective, ev.total_violation, margins
+
+
+class LogScaledProblem:
+    """Optimise u in [0, 1]^n with h = h_lower (h_upper / h_lower)^u.
+
+    Durations act multiplicatively on the forces (F ~ 1/T^2), so a log scale gives the
+    metaheuristics an even search over the ratio h_upper / h_lower instead of crowding the
+    short, interesting end of a linear box.
+    """
+
+    def __init__(self, problem, bounds):
+        self.problem = problem
+        self.lower = np.asarray(bounds[0], float)
+        self.ratio = np.log(np.asarray(bounds[1], float) / self.lower)
+        self.bounds = (np.zeros_like(self.lower), np.ones_like(self.lower))
+
+    def to_intervals(self, u):
+        return self.lower * np.exp(np.asarray(u) * self.ratio)
+
+    def to_unit(self, h):
+        return np.log(np.asarray(h) / self.lower) / self.ratio
+
+    def __call__(self, u):
+        return self.problem(self.to_intervals(u))
+
+    def detailed(self, u):
+        return self.problem.detailed(self.to_intervals(u))

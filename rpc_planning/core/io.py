@@ -1,0 +1,75 @@
+"""Scenario files and JSON payloads, validated against ``msg_schemas/``."""
+import functools
+import json
+import os
+
+import yaml
+
+from rpc_planning.core.errors import InvalidInputError
+from rpc_planning.core.robot import package_share_dir
+
+MAX_REQUEST_BYTES = 1_000_000
+
+
+def schema_path(name):
+    return os.path.join(package_share_dir(), 'msg_schemas', name)
+
+
+@functools.lru_cache(maxsize=None)
+def _validator(name):
+    import jsonschema
+    with open(schema_path(name), encoding='utf-8') as stream:
+        schema = json.load(stream)
+    return jsonschema.Draft202012Validator(schema)
+
+
+def validate(payload, schema_name):
+    """Raise :class:`InvalidInputError` naming the first schema violation."""
+    errors = sorted(_validator(schema_name).iter_errors(payload), key=lambda e: list(e.path))
+    if errors:
+        err = errors[0]
+        where = '/'.join(str(p) for p in err.absolute_path) or '(top level)'
+        raise InvalidInputError(f'request does not match {schema_name} at {where}: '
+                                f'{err.message[:300]}')
+
+
+def parse_request_json(text):
+    """Parse and validate a plan request given as JSON text (the ``plan_request`` topic)."""
+    if isinstance(text, bytes):
+        text = text.decode('utf-8', errors='replace')
+    if len(text) > MAX_REQUEST_BYTES:
+        raise InvalidInputError(f'request is {len(text)} bytes; the limit is '
+                                f'{MAX_REQUEST_BYTES}; send fewer waypoints or obstacles')
+    try:
+        payload = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise InvalidInputError(f'request is not valid JSON: {str(exc)[:200]}') from None
+    if not isinstance(payload, dict):
+        raise InvalidInputError('request must be a JSON object with at least "waypoints"')
+    validate(payload, 'plan_request.schema.json')
+    return payload
+
+
+def load_scenario(path):
+    """Load a YAML/JSON scenario file and validate it like a request."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            payload = yaml.safe_load(stream)
+    except OSError as exc:
+        raise InvalidInputError(f'cannot read scenario {path!r}: {exc}') from exc
+    except yaml.YAMLError as exc:
+        raise InvalidInputError(f'scenario {path!r} is not valid YAML: {exc}') from exc
+    if not isinstance(payload, dict):
+        raise InvalidInputError(f'scenario {path!r} must be a mapping')
+    validate(payload, 'plan_request.schema.json')
+    return payload
+
+
+def scenario_path(name):
+    """Path of a shipped scenario by name (``t5``, ``case1_cube`` ...) or a file path."""
+    if os.path.exists(name):
+        return name
+    candidate = os.path.join(package_share_dir(), 'config', 'scenarios', name + '.yaml')
+    if os.path.exists(candidate):
+        return candidate
+    raise InvalidInputError(f'no scenario file {name!r} and no shipped scenario of that name')

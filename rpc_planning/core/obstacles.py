@@ -1,0 +1,191 @@
+"""Obstacle primitives in the base frame and exact robot-obstacle distance with python-fcl.
+
+Obstacles (thesis section 4.2): cylinders (vertical axis), spheres, cubes and boxes, static,
+SI units, poses as a centre position (axis-aligned boxes). Each link of the RPC is an FCL
+primitive placed by forward kinematics; sizes are in ``LINK_GEOMETRY`` and documented in
+docs/robot_model.md.
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from rpc_planning.core.errors import InvalidInputError
+
+OBSTACLE_TYPES = ('cylinder', 'sphere', 'cube', 'box')
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """One obstacle.
+
+    Attributes
+    ----------
+    kind : str
+        'cylinder', 'sphere', 'cube' or 'box'.
+    position : ndarray, shape (3,)
+        Centre in the base frame rpc_base (m).
+    size : ndarray, shape (3,)
+        Full extents along x, y, z (m): a cylinder is (2r, 2r, h), a sphere (2r, 2r, 2r).
+    ident : str
+    """
+
+    kind: str
+    position: np.ndarray
+    size: np.ndarray
+    ident: str = ''
+
+    @property
+    def radius(self):
+        """Footprint radius: cylinder/sphere radius, or the circumscribed sphere's for boxes."""
+        if self.kind in ('cylinder', 'sphere'):
+            return float(self.size[0] / 2)
+        return float(np.linalg.norm(self.size) / 2)
+
+    @property
+    def z_range(self):
+        return (float(self.position[2] - self.size[2] / 2),
+                float(self.position[2] + self.size[2] / 2))
+
+    def to_dict(self):
+        out = dict(id=self.ident, type=self.kind, position=self.position.tolist())
+        if self.kind == 'cylinder':
+            out.update(radius=float(self.size[0] / 2), height=float(self.size[2]))
+        elif self.kind == 'sphere':
+            out.update(radius=float(self.size[0] / 2))
+        elif self.kind == 'cube':
+            out.update(edge=float(self.size[0]))
+        else:
+            out.update(size=self.size.tolist())
+        return out
+
+    def contains(self, points):
+        """Mask of points (..., 3) strictly inside the obstacle volume."""
+        d = np.asarray(points, float) - self.position
+        if self.kind == 'sphere':
+            return np.sum(d ** 2, -1) < (self.size[0] / 2) ** 2
+        if self.kind == 'cylinder':
+            return (np.sum(d[..., :2] ** 2, -1) < (self.size[0] / 2) ** 2) & \
+                (np.abs(d[..., 2]) < self.size[2] / 2)
+        return np.all(np.abs(d) < self.size / 2, axis=-1)
+
+
+def _positive(value, what, ident):
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f'obstacle {ident!r}: {what} must be a number, got {value!r}') \
+            from None
+    if not math.isfinite(number) or number <= 0:
+        raise InvalidInputError(f'obstacle {ident!r}: {what} must be a finite positive length '
+                                f'in metres, got {value!r}')
+    return number
+
+
+def obstacle_from_dict(data, index=0):
+    """Build and validate an :class:`Obstacle` from a scenario/request entry."""
+    if not isinstance(data, dict):
+        raise InvalidInputError(f'obstacle #{index} must be an object, got {type(data).__name__}')
+    ident = str(data.get('id', f'obstacle_{index}'))
+    kind = data.get('type')
+    if kind not in OBSTACLE_TYPES:
+        raise InvalidInputError(f'obstacle {ident!r}: unknown type {kind!r}; use one of '
+                                f'{", ".join(OBSTACLE_TYPES)}')
+    position = np.asarray(data.get('position', ()), dtype=float).reshape(-1)
+    if position.shape != (3,) or not np.all(np.isfinite(position)):
+        raise InvalidInputError(f'obstacle {ident!r}: position must be 3 finite numbers (m)')
+    if kind == 'cylinder':
+        radius = _positive(data.get('radius'), 'radius', ident)
+        size = np.array([2 * radius, 2 * radius, _positive(data.get('height'), 'height', ident)])
+    elif kind == 'sphere':
+        size = np.full(3, 2 * _positive(data.get('radius'), 'radius', ident))
+    elif kind == 'cube':
+        size = np.full(3, _positive(data.get('edge'), 'edge', ident))
+    else:
+        raw = data.get('size')
+        if not isinstance(raw, (list, tuple)) or len(raw) != 3:
+            raise InvalidInputError(f'obstacle {ident!r}: box size must be 3 edge lengths (m)')
+        size = np.array([_positive(v, 'box edge', ident) for v in raw])
+    return Obstacle(kind=kind, position=position, size=size, ident=ident)
+
+
+# Link primitives, in the joint frame J_i of core/robot.py (see docs/robot_model.md).
+# (kind, dimensions, offset in J_i): cylinders are (radius, length) along the frame's z.
+LINK_GEOMETRY = (
+    None,                                             # base column: inside the sector origin
+    ('box', (0.10, 0.08, 0.10), (0.0, -0.02, 0.0)),   # vertical carriage around the column
+    ('box', (0.06, 0.06, 0.50), (0.0, 0.0, -0.05)),   # radial arm, along e_r
+    ('cylinder', (0.03, 0.10), (0.0, 0.0, 0.0)),      # pitch housing, along the pitch axis
+    ('cylinder', (0.015, 0.16), (0.0, 0.0, 0.10)),    # tool, along its roll axis
+)
+
+
+class CollisionModel:
+    """FCL model of the robot links and a set of obstacles.
+
+    Parameters
+    ----------
+    robot : RpcRobot
+    obstacles : list of Obstacle
+    """
+
+    def __init__(self, robot, obstacles):
+        import fcl  # heavy optional import, only where distances are computed
+        self._fcl = fcl
+        self.robot = robot
+        self.obstacles = list(obstacles)
+        self.links = []
+        for i, geom in enumerate(LINK_GEOMETRY):
+            if geom is None:
+                continue
+            kind, dims, offset = geom
+            shape = fcl.Box(*dims) if kind == 'box' else fcl.Cylinder(*dims)
+            self.links.append((i, fcl.CollisionObject(shape, fcl.Transform()),
+                               np.asarray(offset, float)))
+        self.obstacle_objects = []
+        for obs in self.obstacles:
+            if obs.kind == 'sphere':
+                shape = fcl.Sphere(obs.size[0] / 2)
+            elif obs.kind == 'cylinder':
+                shape = fcl.Cylinder(obs.size[0] / 2, obs.size[2])
+            else:
+                shape = fcl.Box(*obs.size)
+            self.obstacle_objects.append(
+                fcl.CollisionObject(shape, fcl.Transform(obs.position.astype(float))))
+
+    def clearance(self, q):
+        """Signed distance between the robot and the nearest obstacle.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 5)
+
+        Returns
+        -------
+        ndarray, shape (...)
+            Minimum over links and obstacles; negative (penetration depth) when colliding,
+            +inf without obstacles.
+        """
+        q = np.asarray(q, float)
+        flat = q.reshape(-1, 5)
+        out = np.full(flat.shape[0], np.inf)
+        if not self.obstacle_objects:
+            return out.reshape(q.shape[:-1])
+        fcl = self._fcl
+        rots, poss = self.robot.joint_frames(flat)
+        request = fcl.DistanceRequest(enable_signed_distance=True)
+        for n in range(flat.shape[0]):
+            best = np.inf
+            for i, obj, offset in self.links:
+                rot = rots[i, n]
+                obj.setTransform(fcl.Transform(rot, poss[i, n] + rot @ offset))
+                for obstacle in self.obstacle_objects:
+                    result = fcl.DistanceResult()
+                    best = min(best, fcl.distance(obj, obstacle, request, result))
+            out[n] = best
+        return out.reshape(q.shape[:-1])
+
+    def segment_clearance(self, q_a, q_b, n=11):
+        """Minimum clearance along the joint-space segment from q_a to q_b (n samples)."""
+        s = np.linspace(0.0, 1.0, n)[:, None]
+        return float(self.clearance(q_a + s * (np.asarray(q_b) - q_a)).min())

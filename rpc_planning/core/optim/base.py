@@ -1,0 +1,143 @@
+"""Common contract of the optimisers: ``minimize(problem, bounds, rng, settings) -> Result``.
+
+``problem(X)`` takes a population X of shape (n_pop, n_var) and returns
+``(objective, violation)``, both (n_pop,), violation >= 0 (0 = feasible). Every algorithm ranks
+candidates by the same penalised fitness (thesis: penalty factor FP), so that any feasible
+candidate beats any infeasible one and infeasible ones are ranked by how much they violate.
+"""
+import dataclasses
+import time
+
+import numpy as np
+
+# Thesis stopping tolerances (Tables 6.20-6.22).
+TOL_COV = 1e-3
+TOL_FP = 1e-1
+
+
+class Cancelled(Exception):
+    """Raised inside an optimiser when its ``should_stop`` callback says so."""
+
+
+@dataclasses.dataclass
+class Result:
+    """Outcome of one optimisation run."""
+
+    x: np.ndarray
+    objective: float
+    violation: float
+    iterations: int
+    evaluations: int
+    stop_reason: str
+    history: list = dataclasses.field(default_factory=list)
+
+    @property
+    def feasible(self):
+        return self.violation <= 0.0
+
+
+@dataclasses.dataclass
+class Settings:
+    """Settings shared by the metaheuristics; algorithm-specific ones in ``extra``.
+
+    ``should_stop`` is polled once per iteration (cancellation, time budget); ``progress`` is
+    called as progress(iteration, best_objective, best_violation).
+    """
+
+    population: int = 40
+    iterations: int = 300
+    tol_cov: float = TOL_COV
+    tol_fp: float = TOL_FP
+    extra: dict = dataclasses.field(default_factory=dict)
+    should_stop: object = None
+    progress: object = None
+    time_budget_s: float = None
+
+
+class Tracker:
+    """Keeps the best candidate, the stopping rules and the evaluation count."""
+
+    def __init__(self, problem, bounds, settings):
+        self.problem = problem
+        self.lower, self.upper = np.asarray(bounds[0], float), np.asarray(bounds[1], float)
+        self.settings = settings
+        self.evaluations = 0
+        self.best_x = None
+        self.best_f = np.inf
+        self.best_v = np.inf
+        self.scale = None
+        self.started = time.perf_counter()
+        self.history = []
+
+    def fitness(self, objective, violation):
+        """Penalised fitness: f for feasible, a large offset plus the violation otherwise."""
+        if self.scale is None:
+            finite = objective[np.isfinite(objective)]
+            self.scale = max(float(np.median(np.abs(finite))) if finite.size else 1.0, 1e-12)
+        penalty = 1e6 * self.scale * (1.0 + violation)
+        return np.where(violation > 0.0, penalty, objective)
+
+    def evaluate(self, x):
+        x = np.clip(x, self.lower, self.upper)
+        objective, violation = self.problem(x)
+        objective = np.where(np.isfinite(objective), objective, np.inf)
+        self.evaluations += x.shape[0]
+        fit = self.fitness(objective, violation)
+        i = int(np.argmin(fit))
+        if self._better(objective[i], violation[i]):
+            self.best_x, self.best_f, self.best_v = x[i].copy(), float(objective[i]), \
+                float(violation[i])
+        return x, objective, violation, fit
+
+    def _better(self, f, v):
+        if (v <= 0) != (self.best_v <= 0):
+            return v <= 0
+        return f < self.best_f if v <= 0 else v < self.best_v
+
+    def converged(self, objective, violation):
+        """Thesis rule: coefficient of variation <= tol.cov and best penalty <= tol.FP."""
+        feasible = violation <= 0.0
+        if not feasible.all():
+            return False
+        mean = np.mean(objective)
+        cov = np.std(objective) / abs(mean) if mean != 0 else np.inf
+        return cov <= self.settings.tol_cov and self.best_v <= self.settings.tol_fp
+
+    def should_stop(self):
+        s = self.settings
+        if s.should_stop is not None and s.should_stop():
+            raise Cancelled()
+        if s.time_budget_s is not None and time.perf_counter() - self.started > s.time_budget_s:
+            return True
+        return False
+
+    def report(self, iteration):
+        self.history.append((iteration, self.best_f, self.best_v))
+        if self.settings.progress is not None:
+            self.settings.progress(iteration, self.best_f, self.best_v)
+
+    def result(self, iterations, reason):
+        return Result(x=self.best_x, objective=self.best_f, violation=self.best_v,
+                      iterations=iterations, evaluations=self.evaluations, stop_reason=reason,
+                      history=self.history)
+
+
+def run_loop(tracker, init, step):
+    """Drive an algorithm: ``state = init()``, then ``state = step(state)`` per iteration.
+
+    Each state is a tuple whose entries 1 and 2 are the population's objective and violation.
+    """
+    state = init()
+    settings = tracker.settings
+    for iteration in range(1, settings.iterations + 1):
+        if tracker.converged(state[1], state[2]):
+            return tracker.result(iteration - 1, 'converged (tol.cov, tol.FP)')
+        if tracker.should_stop():
+            return tracker.result(iteration - 1, 'time budget')
+        state = step(state, iteration)
+        tracker.report(iteration)
+    return tracker.result(settings.iterations, 'iteration limit')
+
+
+def uniform_population(rng, lower, upper, n):
+    return lower + rng.random((n, lower.size)) * (upper - lower)

@@ -1,0 +1,54 @@
+"""Firefly algorithm (thesis section 2.7.3, Eq. 2.16-2.21; Yang 2008).
+
+Defaults: Table 6.20 (40 fireflies, alpha = 0.02, beta0 = 1.0). Variables are scaled to the
+unit box, so alpha is a fraction of each variable's range. gamma = 1 / L^2 with L the mean
+distance between the initial fireflies (the characteristic length of Eq. 2.17-2.20).
+"""
+import numpy as np
+
+from rpc_planning.core.optim.base import Tracker, run_loop, uniform_population
+
+DEFAULTS = dict(population=40, alpha=0.02, beta0=1.0)
+
+
+def minimize(problem, bounds, rng, settings):
+    tracker = Tracker(problem, bounds, settings)
+    lower, upper = tracker.lower, tracker.upper
+    width = np.where(upper > lower, upper - lower, 1.0)
+    alpha = settings.extra.get('alpha', DEFAULTS['alpha'])
+    beta0 = settings.extra.get('beta0', DEFAULTS['beta0'])
+    n = settings.population
+
+    def init():
+        x = uniform_population(rng, lower, upper, n)
+        if 'initial' in settings.extra:
+            x[:len(settings.extra['initial'])] = settings.extra['initial']
+        x, f, v, fit = tracker.evaluate(x)
+        u = (x - lower) / width
+        dist = np.sqrt(((u[:, None] - u[None]) ** 2).sum(-1))
+        length = max(dist.sum() / max(n * (n - 1), 1), 1e-6)
+        return x, f, v, fit, settings.extra.get('gamma_scale', 1.0) / length ** 2
+
+    def step(state, iteration):
+        x, f, v, fit, gamma = state
+        u = (x - lower) / width
+        order = np.argsort(fit)            # brightest first
+        moved = u.copy()
+        # Every firefly moves toward each brighter one, brightest first (sequential pulls
+        # vectorised over the movers).
+        for rank, j in enumerate(order[:-1]):
+            movers = order[rank + 1:]
+            diff = u[j] - moved[movers]
+            r2 = np.sum(diff ** 2, axis=1, keepdims=True)
+            moved[movers] += beta0 * np.exp(-gamma * r2) * diff
+        moved += alpha * (rng.random(u.shape) - 0.5)
+        moved[order[0]] = u[order[0]] + alpha * (rng.random(u.shape[1]) - 0.5)
+        x_new, f_new, v_new, fit_new = tracker.evaluate(lower + np.clip(moved, 0, 1) * width)
+        # Keep the brightest firefly if its random walk made it worse (elitism).
+        best = order[0]
+        if fit_new[best] > fit[best]:
+            x_new[best], f_new[best], v_new[best], fit_new[best] = x[best], f[best], v[best], \
+                fit[best]
+        return x_new, f_new, v_new, fit_new, gamma
+
+    return run_loop(tracker, init, step)

@@ -1,0 +1,59 @@
+"""Gradient-based refinement with SciPy's SLSQP, from a feasible start.
+
+The constraints are the evaluator's per-family violations (each must be <= 0); SLSQP uses
+finite-difference gradients. When no start is given, one is searched along the ray
+h = s * h_lower between the lateral bounds (Eq. 5.51): the first feasible s.
+"""
+import numpy as np
+from scipy.optimize import minimize as scipy_minimize
+
+from rpc_planning.core.optim.base import Result, Tracker
+
+
+def feasible_start(problem, bounds, n=24):
+    lower, upper = bounds
+    scales = np.linspace(0.0, 1.0, n)[:, None]
+    ray = lower + scales * (upper - lower)
+    objective, violation = problem(ray)
+    feasible = np.flatnonzero(violation <= 0)
+    if feasible.size == 0:
+        return ray[np.argmin(violation)], n
+    return ray[feasible[np.argmin(objective[feasible])]], n
+
+
+def minimize(problem, bounds, rng, settings, x0=None):
+    tracker = Tracker(problem, bounds, settings)
+    lower, upper = tracker.lower, tracker.upper
+    extra_evals = 0
+    if x0 is None:
+        x0 = settings.extra.get('initial_point')
+    if x0 is None:
+        x0, extra_evals = feasible_start(problem, (lower, upper))
+    width = upper - lower
+    cache = {}
+
+    def evaluate(u):
+        key = u.tobytes()
+        if key not in cache:
+            x = lower + np.clip(u, 0, 1) * width
+            f, v, families = problem.detailed(x[None])
+            tracker.evaluations += 1
+            cache[key] = (float(f[0]), families[0], float(v[0]))
+            if v[0] <= 0 and f[0] < tracker.best_f:
+                tracker.best_x, tracker.best_f, tracker.best_v = x, float(f[0]), 0.0
+        return cache[key]
+
+    u0 = (np.asarray(x0, float) - lower) / width
+    f0 = evaluate(u0)[0]
+    scale = abs(f0) if f0 else 1.0
+    result = scipy_minimize(
+        lambda u: evaluate(u)[0] / scale, u0, method='SLSQP', bounds=[(0, 1)] * u0.size,
+        constraints=[{'type': 'ineq', 'fun': lambda u: -evaluate(u)[1]}],
+        options=dict(maxiter=settings.extra.get('maxiter', 100), ftol=1e-9))
+    f_end, _, v_end = evaluate(result.x)
+    if tracker.best_x is None or (v_end <= 0 and f_end <= tracker.best_f):
+        tracker.best_x, tracker.best_f, tracker.best_v = lower + np.clip(result.x, 0, 1) * width, \
+            f_end, v_end
+    return Result(x=tracker.best_x, objective=tracker.best_f, violation=tracker.best_v,
+                  iterations=int(result.nit), evaluations=tracker.evaluations + extra_evals,
+                  stop_reason=str(result.message))

@@ -1,0 +1,239 @@
+"""``plan(request) -> PlanResult``: the one entry point of the CLI and the nodes.
+
+A request is the scenario format of ``msg_schemas/plan_request.schema.json`` (already parsed
+into a dict). Every expected failure becomes a :class:`PlanResult` with a status and a message
+that says what to change; no exception escapes :func:`plan` for bad input.
+"""
+import dataclasses
+import time
+
+import numpy as np
+
+from rpc_planning.core import optim
+from rpc_planning.core.errors import IKError, InvalidInputError, RpcPlanningError, Status
+from rpc_planning.core.evaluator import CONSTRAINT_FAMILIES, LogScaledProblem, \
+    TrajectoryEvaluator
+from rpc_planning.core.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.robot import RpcRobot
+
+DEFAULT_OPTIONS = dict(algorithm='pso', degree=5, objective='force', seed=0, population=None,
+                       iterations=300, tol_cov=optim.TOL_COV, tol_fp=optim.TOL_FP,
+                       n_samples=101, sample_period=0.01, time_budget_s=None,
+                       step_radius=0.10, d_rel=0.10, path_only=False)
+
+
+@dataclasses.dataclass
+class PlanResult:
+    """Outcome of :func:`plan`. ``report()`` gives the JSON report (plan_report.schema.json)."""
+
+    status: Status
+    message: str
+    request_id: str = None
+    timing: dict = dataclasses.field(default_factory=lambda: dict(path_s=0.0, trajectory_s=0.0,
+                                                                  total_s=0.0))
+    options: dict = None
+    algorithm: dict = None
+    objective: dict = None
+    trajectory: dict = None
+    peaks: dict = None
+    limits: dict = None
+    violations: dict = None
+    path: dict = None
+    min_clearance_m: float = None
+    spline: object = None
+
+    @property
+    def ok(self):
+        return self.status is Status.OK
+
+    def report(self, dense=True):
+        out = dict(request_id=self.request_id, status=self.status.name,
+                   error_code=self.status.error_code, message=self.message, timing=self.timing)
+        for key in ('algorithm', 'objective', 'peaks', 'limits', 'violations', 'path',
+                    'min_clearance_m'):
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = value
+        if self.trajectory is not None:
+            traj = dict(self.trajectory)
+            if not dense:
+                for key in ('t', 'positions', 'velocities', 'accelerations', 'jerks', 'efforts'):
+                    traj[key] = []
+            out['trajectory'] = traj
+        return out
+
+
+def _fail(status, message, request_id, started, **extra):
+    result = PlanResult(status=status, message=message, request_id=request_id, **extra)
+    result.timing['total_s'] = time.perf_counter() - started
+    return result
+
+
+def resolve_waypoints(robot, waypoints):
+    """Joint-space waypoints (n, 5) from the request's ``waypoints`` entry.
+
+    Raises
+    ------
+    IKError, InvalidInputError
+    """
+    if 'joint' in waypoints:
+        q = np.asarray(waypoints['joint'], dtype=float)
+        if not np.all(np.isfinite(q)):
+            raise InvalidInputError('joint waypoints contain NaN or infinite values')
+        bad = robot.limit_violation_message(q)
+        if bad:
+            joint, message, index = bad
+            raise IKError(f'waypoint {index}: {message}', code='JOINT_LIMIT',
+                          joint=robot.joint_names[joint], index=index)
+        return q
+    points = np.asarray(waypoints['cartesian'], dtype=float)
+    angles = waypoints.get('tool_angles')
+    try:
+        return robot.inverse_kinematics(points, tool_angles=angles)
+    except IKError as exc:
+        exc.args = (f'waypoint {exc.index}: {exc}',)
+        raise
+
+
+def plan(request, robot=None, should_stop=None, progress=None):
+    """Plan a collision-free, dynamically feasible trajectory for a request.
+
+    Parameters
+    ----------
+    request : dict
+        Parsed request/scenario (plan_request.schema.json).
+    robot : RpcRobot, optional
+    should_stop : callable, optional
+        Polled once per optimiser iteration; True cancels the plan (status CANCELED).
+    progress : callable, optional
+        progress(iteration, best_objective, best_violation).
+
+    Returns
+    -------
+    PlanResult
+    """
+    started = time.perf_counter()
+    request_id = request.get('request_id') if isinstance(request, dict) else None
+    try:
+        return _plan(request, robot or RpcRobot.from_config(), should_stop, progress, started)
+    except optim.Cancelled:
+        return _fail(Status.CANCELED, 'plan cancelled (a ~/cancel call or a newer request)',
+                     request_id, started)
+    except IKError as exc:
+        status = Status.INVALID_GOAL if exc.code == 'JOINT_LIMIT' and 'cartesian' not in \
+            request.get('waypoints', {}) else Status.UNREACHABLE
+        if exc.code == 'INVALID':
+            status = Status.INVALID_INPUT
+        return _fail(status, str(exc), request_id, started)
+    except InvalidInputError as exc:
+        return _fail(Status.INVALID_INPUT, str(exc), request_id, started)
+    except (RpcPlanningError, ValueError, TypeError, KeyError, np.linalg.LinAlgError) as exc:
+        return _fail(Status.PLANNING_FAILED, f'planning failed: {type(exc).__name__}: {exc}',
+                     request_id, started)
+
+
+def _plan(request, robot, should_stop, progress, started):
+    request_id = request.get('request_id')
+    options = {**DEFAULT_OPTIONS, **request.get('options', {})}
+    obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request.get('obstacles', []))]
+    q_way = resolve_waypoints(robot, request['waypoints'])
+    steps = np.max(np.abs(np.diff(q_way, axis=0)), axis=1)
+    if np.any(steps < 1e-9):
+        index = int(np.argmax(steps < 1e-9))
+        raise InvalidInputError(f'waypoints {index} and {index + 1} are identical; remove the '
+                                'duplicate')
+    collision = CollisionModel(robot, obstacles) if obstacles else None
+    if collision is not None:
+        ends = collision.clearance(q_way[[0, -1]])
+        if ends[0] < 0:
+            return _fail(Status.START_IN_COLLISION, f'the start configuration penetrates an '
+                         f'obstacle by {-ends[0]:.4f} m; move the start or the obstacle',
+                         request_id, started)
+        if ends[1] < 0:
+            return _fail(Status.GOAL_IN_COLLISION, f'the goal configuration penetrates an '
+                         f'obstacle by {-ends[1]:.4f} m; move the goal or the obstacle',
+                         request_id, started)
+    path_s = time.perf_counter() - started
+    path = dict(points=robot.tool_position(q_way).tolist(), joint=q_way.tolist())
+
+    t0 = time.perf_counter()
+    evaluator = TrajectoryEvaluator(robot, q_way, degree=int(options['degree']),
+                                    objective=options['objective'],
+                                    n_samples=int(options['n_samples']))
+    bounds = evaluator.interval_bounds()
+    problem = LogScaledProblem(evaluator.problem(), bounds)
+    name = options['algorithm']
+    population = options['population'] or optim.DEFAULT_POPULATION.get(name, 30)
+    settings = optim.Settings(population=int(population), iterations=int(options['iterations']),
+                              tol_cov=float(options['tol_cov']), tol_fp=float(options['tol_fp']),
+                              should_stop=should_stop, progress=progress,
+                              time_budget_s=options['time_budget_s'])
+    result = optim.get(name)(problem, problem.bounds, np.random.default_rng(int(options['seed'])),
+                             settings)
+    trajectory_s = time.perf_counter() - t0
+    timing = dict(path_s=path_s, trajectory_s=trajectory_s, total_s=0.0)
+    algorithm = dict(name=name, seed=int(options['seed']), iterations=int(result.iterations),
+                     evaluations=int(result.evaluations), stop_reason=result.stop_reason)
+    if result.x is None or not result.feasible:
+        status = Status.TIMED_OUT if result.stop_reason == 'time budget' else Status.INFEASIBLE
+        worst = ''
+        if result.x is not None:
+            ev = evaluator(problem.to_intervals(result.x)[None])
+            worst = max(CONSTRAINT_FAMILIES, key=lambda k: ev.violations[k][0])
+            worst = f'; the most violated constraint family is {worst!r}'
+        return _fail(status, f'no trajectory satisfies every limit{worst}; relax the limits, '
+                     'move the waypoints apart or allow more iterations', request_id, started,
+                     timing=timing, algorithm=algorithm)
+    h = problem.to_intervals(result.x)
+    return _finish(robot, evaluator, h, result, options, collision, request_id, started,
+                   timing, algorithm, path)
+
+
+def _finish(robot, evaluator, h, result, options, collision, request_id, started, timing,
+            algorithm, path):
+    spline = evaluator.splines(h[None])
+    duration = float(spline.duration[0])
+    n_dense = max(int(np.ceil(duration / float(options['sample_period']))) + 1, 3)
+    t = np.linspace(0.0, duration, n_dense)[None]
+    states = spline.evaluate(t, 3)[:, 0]
+    tau = robot.inverse_dynamics(states[0], states[1], states[2])
+    # Re-check the dense samples: the optimiser saw only n_samples per candidate.
+    ev = evaluator.evaluate_samples(t, states[:, None], tau[None])
+    violations = {k: float(v[0]) for k, v in ev.violations.items()}
+    lim = evaluator.limits
+    peaks = dict(velocity=np.abs(states[1]).max(0).tolist(),
+                 acceleration=np.abs(states[2]).max(0).tolist(),
+                 jerk=np.abs(states[3]).max(0).tolist(), torque=np.abs(tau).max(0).tolist())
+    limits = dict(velocity=lim.velocity_max.tolist(), acceleration=lim.acceleration_max.tolist(),
+                  jerk=lim.jerk_max.tolist(), torque=lim.torque_max.tolist(),
+                  velocity_min=lim.velocity_min.tolist())
+    clearance = None
+    if collision is not None:
+        clearance = float(collision.clearance(states[0]).min())
+        violations['collision'] = max(violations['collision'], max(0.0, -clearance))
+    trajectory = dict(joint_names=list(robot.joint_names), degree=int(evaluator.degree),
+                      motion_time_s=duration, waypoint_times=spline.times[0].tolist(),
+                      waypoints=evaluator.waypoints.tolist(), t=t[0].tolist(),
+                      positions=states[0].tolist(), velocities=states[1].tolist(),
+                      accelerations=states[2].tolist(), jerks=states[3].tolist(),
+                      efforts=tau.tolist())
+    objective = dict(name=evaluator.objective_name, value=float(result.objective))
+    common = dict(timing=timing, algorithm=algorithm, objective=objective, peaks=peaks,
+                  limits=limits, violations=violations, trajectory=trajectory, path=path,
+                  min_clearance_m=clearance)
+    if any(v > 1e-9 for v in violations.values()):
+        worst = max(violations, key=violations.get)
+        status, message = Status.INFEASIBLE, (
+            f'the dense re-check of the trajectory violates {worst!r} by '
+            f'{violations[worst]:.3g}; use more optimiser samples (n_samples) or more iterations')
+        if worst == 'collision':
+            status = Status.PLANNING_FAILED
+            message = (f'the trajectory passes {-clearance:.4f} m into an obstacle; add via '
+                       'points around it')
+        result = _fail(status, message, request_id, started, **common)
+    else:
+        result = PlanResult(status=Status.OK, message='trajectory planned', request_id=request_id,
+                            options=options, **common)
+        result.timing['total_s'] = time.perf_counter() - started
+    result.spline = spline
+    return result

@@ -1,0 +1,224 @@
+"""Clamped B-spline joint trajectories of degree 5 and 7 (thesis section 5.2.1, Annex B).
+
+Everything is batched over candidates: a batch of time-interval vectors ``h`` of shape
+``(n_cand, n_int)`` gives ``n_cand`` splines through the same ``n_int + 1`` waypoints. The
+linear systems (Eq. 5.42-5.44) are assembled and solved for all candidates at once and the
+evaluation uses the local-support algorithm A2.3 of Piegl & Tiller ("The NURBS Book"),
+vectorised over candidates and samples.
+
+Degree 7 (Liu et al. 2013): knots at the waypoint times, end knots repeated p + 1 times;
+n_wp + 6 control points for n_wp interpolation and six boundary equations.
+Degree 5 (Gasparetto & Zanotto 2007): two virtual knots at the midpoints of the first and the
+last interval (Eq. 5.16-5.17) free the two extra degrees of freedom that the jerk conditions
+need; again n_wp + 6 control points (Eq. 5.20).
+"""
+import dataclasses
+
+import numpy as np
+
+from rpc_planning.core.errors import InvalidInputError
+
+
+def knot_vector(times, degree):
+    """Clamped knot vector for waypoint times.
+
+    Parameters
+    ----------
+    times : ndarray, shape (n_cand, n_wp)
+    degree : {5, 7}
+
+    Returns
+    -------
+    ndarray, shape (n_cand, n_knots)
+    """
+    start = np.repeat(times[:, :1], degree + 1, axis=1)
+    end = np.repeat(times[:, -1:], degree + 1, axis=1)
+    inner = times[:, 1:-1]
+    if degree == 5:
+        first_mid = 0.5 * (times[:, :1] + times[:, 1:2])
+        last_mid = 0.5 * (times[:, -2:-1] + times[:, -1:])
+        inner = np.concatenate((first_mid, inner, last_mid), axis=1)
+    elif degree != 7:
+        raise InvalidInputError(f'spline degree must be 5 or 7, got {degree}')
+    return np.concatenate((start, inner, end), axis=1)
+
+
+def find_span(knots, t, degree):
+    """Knot span index i with U_i <= t < U_{i+1} (the last span for t = U_end).
+
+    knots (n_cand, n_knots), t (n_cand, n_t) -> (n_cand, n_t) int.
+    """
+    n_ctrl = knots.shape[1] - degree - 1
+    # Count knots <= t; vectorised searchsorted over rows.
+    span = np.sum(knots[:, None, :] <= t[:, :, None], axis=2) - 1
+    return np.clip(span, degree, n_ctrl - 1)
+
+
+def basis_derivatives(knots, t, degree, n_deriv):
+    """Non-zero basis functions and their derivatives (NURBS Book A2.3), vectorised.
+
+    Parameters
+    ----------
+    knots : ndarray, shape (n_cand, n_knots)
+    t : ndarray, shape (n_cand, n_t)
+    degree : int
+    n_deriv : int
+
+    Returns
+    -------
+    span : ndarray of int, shape (n_cand, n_t)
+    ders : ndarray, shape (n_deriv + 1, degree + 1, n_cand, n_t)
+        ``ders[k, r]`` is the k-th derivative of N_{span - degree + r, degree} at t.
+    """
+    p = degree
+    span = find_span(knots, t, p)
+    rows = np.arange(knots.shape[0])[:, None]
+    left = np.empty((p + 1,) + t.shape)
+    right = np.empty((p + 1,) + t.shape)
+    ndu = np.empty((p + 1, p + 1) + t.shape)
+    ndu[0, 0] = 1.0
+    for j in range(1, p + 1):
+        left[j] = t - knots[rows, span + 1 - j]
+        right[j] = knots[rows, span + j] - t
+        saved = np.zeros(t.shape)
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    ders = np.zeros((n_deriv + 1, p + 1) + t.shape)
+    for j in range(p + 1):
+        ders[0, j] = ndu[j, p]
+    a = np.zeros((2, p + 1) + t.shape)
+    for r in range(p + 1):
+        s1, s2 = 0, 1
+        a[:] = 0.0
+        a[0, 0] = 1.0
+        for k in range(1, n_deriv + 1):
+            d = np.zeros(t.shape)
+            rk, pk = r - k, p - k
+            if r >= k:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else p - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d = d + a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
+                d = d + a[s2, k] * ndu[r, pk]
+            ders[k, r] = d
+            s1, s2 = s2, s1
+    factor = float(p)
+    for k in range(1, n_deriv + 1):
+        ders[k] *= factor
+        factor *= p - k
+    return span, ders
+
+
+@dataclasses.dataclass
+class SplineBatch:
+    """A batch of clamped B-spline trajectories through the same waypoints.
+
+    Attributes
+    ----------
+    degree : int
+    knots : ndarray, shape (n_cand, n_knots)
+    control_points : ndarray, shape (n_cand, n_ctrl, n_joints)
+    times : ndarray, shape (n_cand, n_wp)
+        Waypoint times (t_0 = 0).
+    """
+
+    degree: int
+    knots: np.ndarray
+    control_points: np.ndarray
+    times: np.ndarray
+
+    @property
+    def duration(self):
+        """Total motion time, shape (n_cand,)."""
+        return self.times[:, -1] - self.times[:, 0]
+
+    def evaluate(self, t, n_deriv=3):
+        """Position and derivatives at times t.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n_cand, n_t)
+        n_deriv : int
+
+        Returns
+        -------
+        ndarray, shape (n_deriv + 1, n_cand, n_t, n_joints)
+            Position, velocity, acceleration, jerk (for n_deriv = 3).
+        """
+        t = np.clip(t, self.times[:, :1], self.times[:, -1:])
+        span, ders = basis_derivatives(self.knots, t, self.degree, n_deriv)
+        rows = np.arange(self.knots.shape[0])[:, None]
+        out = 0.0
+        for r in range(self.degree + 1):
+            ctrl = self.control_points[rows, span - self.degree + r]   # (n_cand, n_t, n_j)
+            out = out + ders[:, r, :, :, None] * ctrl[None]
+        return out
+
+    def sample(self, n_samples):
+        """Uniform samples over each candidate's duration.
+
+        Returns
+        -------
+        t : ndarray, shape (n_cand, n_samples)
+        states : ndarray, shape (4, n_cand, n_samples, n_joints)
+        """
+        u = np.linspace(0.0, 1.0, n_samples)
+        t = self.times[:, :1] + u[None, :] * self.duration[:, None]
+        return t, self.evaluate(t, 3)
+
+
+def interpolate(waypoints, intervals, degree=5, start_derivatives=None, end_derivatives=None):
+    """Clamped B-spline interpolation for a batch of time-interval vectors.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (n_wp, n_joints)
+    intervals : array_like, shape (n_cand, n_wp - 1) or (n_wp - 1,)
+        Positive time intervals h_i = t_{i+1} - t_i (Eq. 5.46).
+    degree : {5, 7}
+    start_derivatives, end_derivatives : array_like, shape (3, n_joints), optional
+        Velocity, acceleration and jerk at the ends (zero by default).
+
+    Returns
+    -------
+    SplineBatch
+    """
+    waypoints = np.asarray(waypoints, dtype=float)
+    h = np.atleast_2d(np.asarray(intervals, dtype=float))
+    n_wp, n_joints = waypoints.shape
+    if n_wp < 2 or h.shape[1] != n_wp - 1:
+        raise InvalidInputError(f'need >= 2 waypoints and one interval per gap; got {n_wp} '
+                                f'waypoints and {h.shape[1]} intervals')
+    if not np.all(h > 0):
+        raise InvalidInputError('time intervals must be positive')
+    zeros = np.zeros((3, n_joints))
+    start = zeros if start_derivatives is None else np.asarray(start_derivatives, float)
+    end = zeros if end_derivatives is None else np.asarray(end_derivatives, float)
+    times = np.concatenate((np.zeros((h.shape[0], 1)), np.cumsum(h, axis=1)), axis=1)
+    knots = knot_vector(times, degree)
+    n_ctrl = knots.shape[1] - degree - 1
+    if n_ctrl != n_wp + 6:
+        raise AssertionError('control point count must be n_wp + 6 (Eq. 5.20, 5.22)')
+    # Rows: interpolation at every waypoint time, then v, a, j at t_0 and at t_end.
+    span, ders = basis_derivatives(knots, times, degree, 3)
+    n_cand = h.shape[0]
+    system = np.zeros((n_cand, n_ctrl, n_ctrl))
+    cand = np.arange(n_cand)[:, None]
+    for r in range(degree + 1):
+        cols = span - degree + r                                        # (n_cand, n_wp)
+        system[cand, np.arange(n_wp)[None, :], cols] = ders[0, r]
+        for k in (1, 2, 3):
+            system[cand[:, 0], n_wp + k - 1, cols[:, 0]] = ders[k, r][:, 0]
+            system[cand[:, 0], n_wp + 2 + k, cols[:, -1]] = ders[k, r][:, -1]
+    rhs = np.concatenate((waypoints, start, end), axis=0)
+    control = np.linalg.solve(system, np.broadcast_to(rhs, (n_cand,) + rhs.shape))
+    return SplineBatch(degree=degree, knots=knots, control_points=control, times=times)
