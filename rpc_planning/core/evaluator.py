@@ -6,8 +6,10 @@ F = J tau (Eq. 5.50), and returns the objective and every constraint family sepa
 
 Quadrature: each candidate is sampled at ``n_samples`` (odd) uniform instants over its own
 duration T and integrals use the composite Simpson rule, error O((T / n)^4 max |f''''|).
-With the default 101 samples the T5 objective agrees with a 2001-sample Simpson value to
-better than 1e-6 relative (test_trajectory_optimisation.py).
+With the optimiser's default 51 samples the T5 objective agrees with a 4001-sample Simpson
+value to 2e-5 relative (1e-6 with 101; test_trajectory.py), far inside the 1 % quality
+bound; the final trajectory is re-checked and its objective recomputed on the dense
+``sample_period`` grid.
 """
 import dataclasses
 
@@ -66,11 +68,17 @@ def stribeck_violation(velocity, v_min):
     prev_fast = np.maximum.accumulate(np.where(fast, idx, -1), axis=1)
     next_fast = np.flip(np.minimum.accumulate(np.flip(np.where(fast, idx, big), 1), 1), 1)
     inside = (prev_fast >= 0) & (next_fast < big)       # between t1 and t2
+    # Cumulative count of direction changes; a low-speed run is exempt when the count grows
+    # across it (one reversal, or an overshoot that reverses twice).
     sign = np.sign(velocity)
+    flips = np.concatenate((np.zeros_like(sign[:, :1]),
+                            (sign[:, 1:] * sign[:, :-1] < 0) |
+                            ((sign[:, 1:] != 0) & (sign[:, :-1] == 0))), axis=1)
+    count = np.cumsum(flips, axis=1)
     take = np.take_along_axis
-    sign_before = take(sign, np.clip(prev_fast, 0, n_t - 1), axis=1)
-    sign_after = take(sign, np.clip(next_fast, 0, n_t - 1), axis=1)
-    reversing = sign_before != sign_after
+    before = take(count, np.clip(prev_fast, 0, n_t - 1), axis=1)
+    after = take(count, np.clip(next_fast, 0, n_t - 1), axis=1)
+    reversing = after > before
     bad = inside & ~fast & ~reversing
     excess = np.where(bad, (v_min - np.abs(velocity)) / v_min, 0.0)
     return excess.max(axis=(1, 2))
@@ -96,7 +104,7 @@ class TrajectoryEvaluator:
         Weight of total time in ``time_jerk`` (Gasparetto-Zanotto: w_T T + w_J int jerk^2).
     """
 
-    def __init__(self, robot, waypoints, degree=5, objective='force', n_samples=101,
+    def __init__(self, robot, waypoints, degree=5, objective='force', n_samples=51,
                  collision_checks=None, start_derivatives=None, end_derivatives=None,
                  time_weight=1.0, limits=None):
         if objective not in OBJECTIVES:

@@ -14,11 +14,12 @@ from rpc_planning.core.errors import IKError, InvalidInputError, RpcPlanningErro
 from rpc_planning.core.evaluator import CONSTRAINT_FAMILIES, LogScaledProblem, \
     TrajectoryEvaluator
 from rpc_planning.core.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.optim.slsqp import feasible_start
 from rpc_planning.core.robot import RpcRobot
 
 DEFAULT_OPTIONS = dict(algorithm='pso', degree=5, objective='force', seed=0, population=None,
                        iterations=300, tol_cov=optim.TOL_COV, tol_fp=optim.TOL_FP,
-                       n_samples=101, sample_period=0.01, time_budget_s=None,
+                       n_samples=51, sample_period=0.01, time_budget_s=None,
                        step_radius=0.10, d_rel=0.10, path_only=False)
 
 
@@ -168,8 +169,14 @@ def _plan(request, robot, should_stop, progress, started):
                               tol_cov=float(options['tol_cov']), tol_fp=float(options['tol_fp']),
                               should_stop=should_stop, progress=progress,
                               time_budget_s=options['time_budget_s'])
+    # Seed every method with the best feasible point of the uniform time-scaling ray between
+    # the lateral bounds (24 evaluations): the metaheuristics keep it as one initial member.
+    start, start_evals = feasible_start(problem, problem.bounds)
+    settings.extra['initial'] = start[None]
+    settings.extra['initial_point'] = start
     result = optim.get(name)(problem, problem.bounds, np.random.default_rng(int(options['seed'])),
                              settings)
+    result.evaluations += start_evals
     trajectory_s = time.perf_counter() - t0
     timing = dict(path_s=path_s, trajectory_s=trajectory_s, total_s=0.0)
     algorithm = dict(name=name, seed=int(options['seed']), iterations=int(result.iterations),
@@ -217,7 +224,9 @@ def _finish(robot, evaluator, h, result, options, collision, request_id, started
                       positions=states[0].tolist(), velocities=states[1].tolist(),
                       accelerations=states[2].tolist(), jerks=states[3].tolist(),
                       efforts=tau.tolist())
-    objective = dict(name=evaluator.objective_name, value=float(result.objective))
+    # The reported objective is the dense (sample_period) Simpson value, not the optimiser's.
+    objective = dict(name=evaluator.objective_name, value=float(ev.objective[0]),
+                     optimiser_value=float(result.objective))
     common = dict(timing=timing, algorithm=algorithm, objective=objective, peaks=peaks,
                   limits=limits, violations=violations, trajectory=trajectory, path=path,
                   min_clearance_m=clearance)

@@ -118,6 +118,14 @@ def basis_derivatives(knots, t, degree, n_deriv):
     return span, ders
 
 
+def _falling(k, m):
+    """Falling factorial k (k-1) ... (k-m+1)."""
+    out = 1.0
+    for i in range(m):
+        out *= k - i
+    return out
+
+
 @dataclasses.dataclass
 class SplineBatch:
     """A batch of clamped B-spline trajectories through the same waypoints.
@@ -135,6 +143,7 @@ class SplineBatch:
     knots: np.ndarray
     control_points: np.ndarray
     times: np.ndarray
+    _taylor: tuple = dataclasses.field(default=None, repr=False)
 
     @property
     def duration(self):
@@ -143,6 +152,10 @@ class SplineBatch:
 
     def evaluate(self, t, n_deriv=3):
         """Position and derivatives at times t.
+
+        The spline is converted once to its piecewise-polynomial (Taylor) form on every knot
+        span, q(t) = sum_k c_k (t - U_s)^k with c_k = q^(k)(U_s) / k!, from the basis
+        derivatives at the span starts only; the samples are then evaluated by Horner's rule.
 
         Parameters
         ----------
@@ -155,13 +168,45 @@ class SplineBatch:
             Position, velocity, acceleration, jerk (for n_deriv = 3).
         """
         t = np.clip(t, self.times[:, :1], self.times[:, -1:])
-        span, ders = basis_derivatives(self.knots, t, self.degree, n_deriv)
-        rows = np.arange(self.knots.shape[0])[:, None]
-        out = 0.0
-        for r in range(self.degree + 1):
-            ctrl = self.control_points[rows, span - self.degree + r]   # (n_cand, n_t, n_j)
-            out = out + ders[:, r, :, :, None] * ctrl[None]
+        p = self.degree
+        coeffs, starts = self.taylor_coefficients()          # (p+1, n_cand, n_spans, n_j)
+        n_spans = starts.shape[1]
+        span = np.sum(starts[:, None, :] <= t[:, :, None], axis=2) - 1
+        span = np.clip(span, 0, n_spans - 1)
+        rows = np.arange(t.shape[0])[:, None]
+        local = (t - starts[rows, span])[..., None]          # (n_cand, n_t, 1)
+        c = [coeffs[k][rows, span] for k in range(p + 1)]   # p+1 arrays (n_cand, n_t, n_j)
+        out = np.empty((n_deriv + 1,) + t.shape + (c[0].shape[-1],))
+        for m in range(n_deriv + 1):
+            # d^m/dt^m of sum_k c_k x^k = sum_{k>=m} c_k k!/(k-m)! x^(k-m)
+            poly = c[p] * _falling(p, m)
+            for k in range(p - 1, m - 1, -1):
+                poly *= local
+                poly += c[k] * _falling(k, m) if m else c[k]
+            out[m] = poly
         return out
+
+    def taylor_coefficients(self):
+        """Per-span Taylor coefficients.
+
+        Returns
+        -------
+        coeffs : ndarray, shape (p + 1, n_cand, n_spans, n_joints)
+        starts : ndarray, shape (n_cand, n_spans)
+            Left knot of every non-empty span.
+        """
+        if getattr(self, '_taylor', None) is None:
+            p = self.degree
+            n_ctrl = self.control_points.shape[1]
+            starts = self.knots[:, p:n_ctrl]
+            span, ders = basis_derivatives(self.knots, starts, p, p)
+            rows = np.arange(starts.shape[0])[:, None]
+            idx = span[..., None] - p + np.arange(p + 1)        # (n_cand, n_spans, p+1)
+            ctrl = self.control_points[rows[..., None], idx]    # (n_cand, n_spans, p+1, n_j)
+            values = np.einsum('krcs,csrj->kcsj', ders, ctrl)   # (p+1, n_cand, n_spans, n_j)
+            factorial = np.cumprod(np.r_[1.0, np.arange(1, p + 1)])
+            self._taylor = (values / factorial[:, None, None, None], starts)
+        return self._taylor
 
     def sample(self, n_samples):
         """Uniform samples over each candidate's duration.

@@ -41,8 +41,9 @@ def minimize(problem, bounds, rng, settings):
             diff = u[j] - moved[movers]
             r2 = np.sum(diff ** 2, axis=1, keepdims=True)
             moved[movers] += beta0 * np.exp(-gamma * r2) * diff
-        moved += alpha * (rng.random(u.shape) - 0.5)
-        moved[order[0]] = u[order[0]] + alpha * (rng.random(u.shape[1]) - 0.5)
+        step = alpha * settings.extra.get('alpha_decay', 1.0) ** iteration
+        moved += step * (rng.random(u.shape) - 0.5) * settings.extra.get('walk', 1.0)
+        moved[order[0]] = u[order[0]] + step * (rng.random(u.shape[1]) - 0.5)
         x_new, f_new, v_new, fit_new = tracker.evaluate(lower + np.clip(moved, 0, 1) * width)
         # Keep the brightest firefly if its random walk made it worse (elitism).
         best = order[0]

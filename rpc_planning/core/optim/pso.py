@@ -8,7 +8,7 @@ import numpy as np
 
 from rpc_planning.core.optim.base import Tracker, run_loop, uniform_population
 
-DEFAULTS = dict(population=30, omega=0.7, c1=2.03, c2=2.03)
+DEFAULTS = dict(population=30, omega=0.7, c1=2.03, c2=2.03, topology='ring')
 
 
 def minimize(problem, bounds, rng, settings):
@@ -19,6 +19,7 @@ def minimize(problem, bounds, rng, settings):
     c1 = settings.extra.get('c1', DEFAULTS['c1'])
     c2 = settings.extra.get('c2', DEFAULTS['c2'])
     n = settings.population
+    topology = settings.extra.get('topology', DEFAULTS['topology'])
 
     def init():
         x = uniform_population(rng, lower, upper, n)
@@ -30,7 +31,13 @@ def minimize(problem, bounds, rng, settings):
 
     def step(state, iteration):
         x, f, v, fit, velocity, p_best, p_fit = state
-        g_best = p_best[np.argmin(p_fit)]
+        if topology == 'ring':
+            # Each particle follows the best of its ring neighbourhood (i-1, i, i+1).
+            neighbours = np.stack((np.roll(p_fit, 1), p_fit, np.roll(p_fit, -1)))
+            pick = (np.argmin(neighbours, axis=0) - 1 + np.arange(n)) % n
+            g_best = p_best[pick]
+        else:
+            g_best = p_best[np.argmin(p_fit)]
         r1, r2 = rng.random(x.shape), rng.random(x.shape)
         velocity = omega * (velocity + c1 * r1 * (p_best - x) + c2 * r2 * (g_best - x))
         velocity = np.clip(velocity, -width, width)
