@@ -7,8 +7,8 @@ F = J tau (Eq. 5.50), and returns the objective and every constraint family sepa
 Quadrature: each candidate is sampled at ``n_samples`` (odd) uniform instants over its own
 duration T and integrals use the composite Simpson rule, error O((T / n)^4 max |f''''|).
 With the optimiser's default 51 samples the T5 objective agrees with a 4001-sample Simpson
-value to 2e-5 relative (1e-6 with 101; test_trajectory.py), far inside the 1 % quality
-bound; the final trajectory is re-checked and its objective recomputed on the dense
+value to 2e-5 relative at the optimum and to 5e-4 on fast candidates (test_trajectory.py),
+far inside the 1 % quality bound; the final trajectory is re-checked and its objective recomputed on the dense
 ``sample_period`` grid.
 """
 import dataclasses

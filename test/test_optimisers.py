@@ -1,0 +1,96 @@
+"""Metaheuristics, SLSQP and the T5 plan: quality, determinism, reports and the CLI."""
+import copy
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from rpc_planning.core import io as rpc_io
+from rpc_planning.core import optim
+from rpc_planning.core.pipeline import plan
+
+
+@pytest.fixture(scope='module')
+def t5_request():
+    with open(rpc_io.scenario_path('t5'), encoding='utf-8') as stream:
+        return yaml.safe_load(stream)
+
+
+def sphere_problem(x):
+    """Shifted sphere with a linear constraint sum(x) >= 1 (optimum 0.25 at x = 0.5, 0.5)."""
+    f = np.sum((x - 0.5) ** 2, axis=1) + 0.25
+    return f, np.clip(1.0 - x.sum(axis=1), 0, None)
+
+
+@pytest.mark.parametrize('name', ['fma', 'pso', 'ga'])
+def test_metaheuristics_solve_a_known_problem(name):
+    bounds = (np.zeros(2), np.ones(2))
+    result = optim.minimize(name, sphere_problem, bounds, seed=3)
+    assert result.feasible
+    assert result.objective == pytest.approx(0.25, abs=2e-3)
+
+
+@pytest.mark.parametrize('name', optim.ALGORITHMS)
+def test_same_seed_same_report(t5_request, name):
+    request = copy.deepcopy(t5_request)
+    request['options'].update(algorithm=name, seed=7, iterations=40)
+    first, second = plan(request).report(), plan(copy.deepcopy(request)).report()
+    for report in (first, second):
+        report.pop('timing')
+    assert json.dumps(first, sort_keys=True) == json.dumps(second, sort_keys=True)
+
+
+@pytest.mark.parametrize('degree', [5, 7])
+def test_t5_t7_algorithms_agree_with_slsqp(t5_request, degree):
+    results = {}
+    for name in ('fma', 'pso', 'ga', 'slsqp'):
+        request = copy.deepcopy(t5_request)
+        request['options'].update(algorithm=name, degree=degree, seed=0)
+        result = plan(request)
+        assert result.ok, result.message
+        assert all(v == 0.0 for v in result.violations.values())
+        results[name] = result.objective['value']
+    best = results['slsqp']
+    for name in ('fma', 'pso', 'ga'):
+        assert results[name] <= 1.01 * best, (name, results)
+
+
+def test_report_matches_schema_and_limits(t5_request):
+    result = plan(copy.deepcopy(t5_request))
+    report = result.report()
+    rpc_io.validate(report, 'plan_report.schema.json')
+    traj = report['trajectory']
+    np.testing.assert_allclose(traj['positions'][0], traj['waypoints'][0], atol=1e-9)
+    np.testing.assert_allclose(traj['positions'][-1], traj['waypoints'][-1], atol=1e-9)
+    for key in ('velocity', 'acceleration', 'jerk', 'torque'):
+        assert np.all(np.asarray(report['peaks'][key]) <= np.asarray(report['limits'][key]))
+    assert report['error_code'] == 1
+
+
+def test_cancel_and_time_budget(t5_request):
+    request = copy.deepcopy(t5_request)
+    result = plan(request, should_stop=lambda: True)
+    assert result.status.name == 'CANCELED' and result.status.error_code == -7
+    request['options'].update(time_budget_s=0.05, algorithm='fma')
+    result = plan(request)
+    assert result.ok    # the best feasible plan so far is returned
+    assert result.algorithm['stop_reason'] == 'time budget'
+
+
+def test_rpc_plan_cli(tmp_path):
+    out = tmp_path / 'report.json'
+    plot = tmp_path / 'plot.png'
+    proc = subprocess.run([sys.executable, '-m', 'rpc_planning.cli.plan', 't5', '--algorithm',
+                           'hybrid', '--degree', '7', '--seed', '2', '--out', str(out),
+                           '--plot', str(plot)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    rpc_io.validate(report, 'plan_report.schema.json')
+    assert report['trajectory']['degree'] == 7 and report['algorithm']['name'] == 'hybrid'
+    assert plot.stat().st_size > 20000
+    bad = subprocess.run([sys.executable, '-m', 'rpc_planning.cli.plan', 'no_such_scenario'],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and 'no scenario file' in bad.stderr
