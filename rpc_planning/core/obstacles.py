@@ -114,8 +114,8 @@ def obstacle_from_dict(data, index=0):
 LINK_GEOMETRY = (
     None,                                             # base column: inside the sector origin
     ('box', (0.10, 0.08, 0.10), (0.0, -0.02, 0.0)),   # vertical carriage around the column
-    ('box', (0.06, 0.06, 0.50), (0.0, 0.0, -0.05)),   # radial arm, along e_r
-    ('cylinder', (0.03, 0.10), (0.0, 0.0, 0.0)),      # pitch housing, along the pitch axis
+    ('box', (0.05, 0.05, 0.43), (0.0, 0.0, -0.035)),  # radial arm, along e_r, to the wrist
+    ('sphere', (0.03,), (0.0, 0.0, 0.0)),             # compact wrist (pitch) housing
     ('cylinder', (0.015, 0.16), (0.0, 0.0, 0.10)),    # tool, along its roll axis
 )
 
@@ -139,7 +139,7 @@ class CollisionModel:
             if geom is None:
                 continue
             kind, dims, offset = geom
-            shape = fcl.Box(*dims) if kind == 'box' else fcl.Cylinder(*dims)
+            shape = {'box': fcl.Box, 'cylinder': fcl.Cylinder, 'sphere': fcl.Sphere}[kind](*dims)
             self.links.append((i, fcl.CollisionObject(shape, fcl.Transform()),
                                np.asarray(offset, float)))
         self.obstacle_objects = []
@@ -178,10 +178,19 @@ class CollisionModel:
             best = np.inf
             for i, obj, offset in self.links:
                 rot = rots[i, n]
-                obj.setTransform(fcl.Transform(rot, poss[i, n] + rot @ offset))
-                for obstacle in self.obstacle_objects:
-                    result = fcl.DistanceResult()
-                    best = min(best, fcl.distance(obj, obstacle, request, result))
+                centre = poss[i, n] + rot @ offset
+                for k, obstacle in enumerate(self.obstacle_objects):
+                    obs = self.obstacles[k]
+                    gap = centre - obs.position
+                    if LINK_GEOMETRY[i][0] == 'sphere' and obs.kind == 'sphere':
+                        # Exact, and FCL's signed distance hangs for concentric shapes.
+                        dist = np.linalg.norm(gap) - LINK_GEOMETRY[i][1][0] - obs.size[0] / 2
+                    else:
+                        if np.dot(gap, gap) < 1e-14:   # FCL hangs on coincident centres
+                            centre = centre + np.array([1e-7, 0.0, 0.0])
+                        obj.setTransform(fcl.Transform(rot, centre))
+                        dist = fcl.distance(obj, obstacle, request, fcl.DistanceResult())
+                    best = min(best, dist)
             out[n] = best
         return out.reshape(q.shape[:-1])
 

@@ -15,6 +15,8 @@ from rpc_planning.core.evaluator import CONSTRAINT_FAMILIES, LogScaledProblem, \
     TrajectoryEvaluator
 from rpc_planning.core.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.optim.slsqp import feasible_start
+from rpc_planning.core.path import PATH_POPULATION, plan_path
+from rpc_planning.core.regions import JointSpaceCollision
 from rpc_planning.core.robot import RpcRobot
 
 DEFAULT_OPTIONS = dict(algorithm='pso', degree=5, objective='force', seed=0, population=None,
@@ -62,6 +64,10 @@ class PlanResult:
                     traj[key] = []
             out['trajectory'] = traj
         return out
+
+
+def _has_sector(obstacle):
+    return float(np.hypot(*obstacle.position[:2])) > obstacle.radius
 
 
 def _fail(status, message, request_id, started, **extra):
@@ -144,7 +150,30 @@ def _plan(request, robot, should_stop, progress, started):
         raise InvalidInputError(f'waypoints {index} and {index + 1} are identical; remove the '
                                 'duplicate')
     collision = CollisionModel(robot, obstacles) if obstacles else None
-    if collision is not None:
+    path = None
+    if collision is not None and 'cartesian' in request['waypoints']:
+        # Stage one (section 5.1): intermediate points between consecutive Cartesian waypoints.
+        cartesian = np.asarray(request['waypoints']['cartesian'], dtype=float)
+        angles = request['waypoints'].get('tool_angles')
+        name = options['algorithm'] if options['algorithm'] in PATH_POPULATION else 'pso'
+        points, steps, evaluations = [cartesian[0]], [], 0
+        for a, b in zip(cartesian[:-1], cartesian[1:]):
+            leg = plan_path(robot, a, b, obstacles, algorithm=name,
+                            radius=float(options['step_radius']), d_rel=float(options['d_rel']),
+                            seed=int(options['seed']), collision=collision, tool_angles=angles,
+                            should_stop=should_stop)
+            evaluations += leg.evaluations
+            if not leg.ok:
+                return _fail(leg.status, leg.message, request_id, started,
+                             path=leg.to_dict())
+            points.extend(leg.points[1:])
+            steps.extend(leg.steps)
+        points = np.asarray(points)
+        q_way = robot.inverse_kinematics(points, tool_angles=angles)
+        path = dict(points=points.tolist(), steps=steps, algorithm=name, evaluations=evaluations,
+                    clearance_points_m=[float(c) for c in collision.clearance(q_way)],
+                    clearance_segments_m=[s['clearance_segment_m'] for s in steps])
+    elif collision is not None:
         ends = collision.clearance(q_way[[0, -1]])
         if ends[0] < 0:
             return _fail(Status.START_IN_COLLISION, f'the start configuration penetrates an '
@@ -155,12 +184,21 @@ def _plan(request, robot, should_stop, progress, started):
                          f'obstacle by {-ends[1]:.4f} m; move the goal or the obstacle',
                          request_id, started)
     path_s = time.perf_counter() - started
-    path = dict(points=robot.tool_position(q_way).tolist(), joint=q_way.tolist())
+    if path is None:
+        path = dict(points=robot.tool_position(q_way).tolist(), steps=[])
+    path['joint'] = q_way.tolist()
+    if options['path_only']:
+        result = PlanResult(status=Status.OK, message='path planned (path only)',
+                            request_id=request_id, path=path, options=options)
+        result.timing.update(path_s=path_s, total_s=time.perf_counter() - started)
+        return result
 
     t0 = time.perf_counter()
+    checks = [JointSpaceCollision(robot, o) for o in obstacles if _has_sector(o)]
     evaluator = TrajectoryEvaluator(robot, q_way, degree=int(options['degree']),
                                     objective=options['objective'],
-                                    n_samples=int(options['n_samples']))
+                                    n_samples=int(options['n_samples']),
+                                    collision_checks=checks)
     bounds = evaluator.interval_bounds()
     problem = LogScaledProblem(evaluator.problem(), bounds)
     name = options['algorithm']

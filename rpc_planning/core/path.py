@@ -1,0 +1,192 @@
+"""Intermediate-point path planner: the sphere-stepping method of thesis section 5.1.
+
+From the start u_0, step i chooses u_i on the sphere of radius R around u_{i-1} (Eq. 5.7)
+minimising G = |P_f - u_i| (Eq. 5.2), subject to the workspace box (Eq. 5.3-5.5), inverse
+kinematics within the joint limits (tool pointing down) and the region test d2 >= d1 + d_rel
+of every obstacle (Eq. 5.8, 5.9). It stops when |u_i - P_f| <= R (Eq. 5.6) and appends the
+goal. The sphere is parametrised by azimuth and polar angle, so Eq. 5.7 holds exactly.
+
+Beyond the thesis, every point and every segment is verified with python-fcl against the
+link geometry; a step whose point or segment touches an obstacle is repeated with a larger
+d_rel (up to three times) before the plan fails with a message.
+"""
+import dataclasses
+
+import numpy as np
+
+from rpc_planning.core import optim
+from rpc_planning.core.errors import Status
+from rpc_planning.core.regions import make_region
+
+# Eq. 5.3-5.5 (Fig. 5.2), converted from cm to m.
+WORKSPACE_BOX = np.array([[-0.50, 0.1224, 0.2130], [0.50, 0.5224, 0.7630]])
+# Tables 6.11-6.13: path-planning populations (300 iterations, tol.cov 1e-3, tol.FP 1e-1).
+PATH_POPULATION = {'fma': 40, 'pso': 20, 'ga': 30}
+MAX_STEPS = 60
+
+
+@dataclasses.dataclass
+class PathResult:
+    """Outcome of :func:`plan_path`.
+
+    Attributes
+    ----------
+    status : Status
+    message : str
+    points : ndarray, shape (n, 3)
+        Start, intermediate points, goal (m).
+    steps : list of dict
+        Per step: objective (|P_f - u_i|), step_length, d1, d2, clearance_point_m,
+        clearance_segment_m, iterations, evaluations.
+    """
+
+    status: Status
+    message: str
+    points: np.ndarray = None
+    steps: list = dataclasses.field(default_factory=list)
+    evaluations: int = 0
+
+    @property
+    def ok(self):
+        return self.status is Status.OK
+
+    def to_dict(self):
+        return dict(points=None if self.points is None else self.points.tolist(),
+                    steps=self.steps, status=self.status.name, message=self.message,
+                    evaluations=self.evaluations)
+
+
+class StepProblem:
+    """One step's optimisation over (azimuth, polar angle) on the sphere around ``centre``."""
+
+    def __init__(self, robot, centre, goal, radius, regions, d_rel, tool_angles):
+        self.robot, self.centre, self.goal, self.radius = robot, centre, goal, radius
+        self.regions, self.d_rel, self.tool_angles = regions, d_rel, tool_angles
+
+    def points(self, x):
+        azimuth, polar = x[:, 0], x[:, 1]
+        offset = np.stack((np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth),
+                           np.cos(polar)), axis=1)
+        return self.centre + self.radius * offset
+
+    def violations(self, u):
+        box = np.maximum(WORKSPACE_BOX[0] - u, u - WORKSPACE_BOX[1]).clip(min=0).sum(axis=1)
+        q = self.robot.inverse_kinematics(u, tool_angles=self.tool_angles, check=False)
+        lower, upper = self.robot.joint_limits
+        limits = (np.maximum(lower - q, q - upper).clip(min=0) / (upper - lower)).sum(axis=1)
+        region = np.zeros(u.shape[0])
+        for reg in self.regions:
+            region += np.clip(-reg.margin(u, self.d_rel), 0, None)
+        return box + limits + region
+
+    def __call__(self, x):
+        u = self.points(x)
+        return np.linalg.norm(self.goal - u, axis=1), self.violations(u)
+
+
+def _nearest_d1_d2(regions, point, d_rel):
+    if not regions:
+        return None, None
+    margins = [float(np.min(r.margin(point[None], d_rel))) for r in regions]
+    reg = regions[int(np.argmin(margins))]
+    d1, d2 = reg.focus_directrix_distances(point)
+    return float(d1), float(d2)
+
+
+def plan_path(robot, start, goal, obstacles, algorithm='pso', radius=0.10, d_rel=0.10,
+              seed=0, collision=None, tool_angles=None, iterations=300, should_stop=None):
+    """Plan intermediate points from ``start`` to ``goal`` (tool-tip positions, m).
+
+    Parameters
+    ----------
+    robot : RpcRobot
+    start, goal : array_like, shape (3,)
+    obstacles : list of Obstacle
+    algorithm : {'fma', 'pso', 'ga'}
+    radius : float
+        Step radius R (Table 6.1: 0.10 m).
+    d_rel : float
+        Relative distance of Eq. 5.9 (Table 6.1: 0.10 m).
+    collision : CollisionModel, optional
+        FCL model for the verification; built from ``obstacles`` when omitted.
+
+    Returns
+    -------
+    PathResult
+    """
+    from rpc_planning.core.obstacles import CollisionModel
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    regions = [make_region(o) for o in obstacles]
+    collision = collision or CollisionModel(robot, obstacles)
+    q_start = robot.inverse_kinematics(start, tool_angles=tool_angles, check=False)
+    q_goal = robot.inverse_kinematics(goal, tool_angles=tool_angles, check=False)
+    if any(o.contains(start) for o in obstacles) or collision.clearance(q_start) < 0:
+        return PathResult(Status.START_IN_COLLISION, 'the start point is inside an obstacle '
+                          f'(FCL clearance {float(collision.clearance(q_start)):.4f} m); move it')
+    # Goal inside the obstacle or inside its region proper (d2 < d1, the shadow behind it).
+    for reg in regions:
+        if not reg.admissible(goal, 0.0) or reg.obstacle.contains(goal):
+            return PathResult(Status.GOAL_IN_COLLISION, f'the goal lies in the collision region '
+                              f'of obstacle {reg.obstacle.ident!r} (behind it as seen from the '
+                              'base, Eq. 5.8); move the goal out of the shadow')
+    if collision.clearance(q_goal) < 0:
+        return PathResult(Status.GOAL_IN_COLLISION, 'the goal configuration penetrates an '
+                          f'obstacle by {-float(collision.clearance(q_goal)):.4f} m')
+    rng = np.random.default_rng(seed)
+    points, steps = [start], []
+    evaluations = 0
+    bounds = (np.array([-np.pi, 0.0]), np.array([np.pi, np.pi]))
+    population = PATH_POPULATION.get(algorithm, 30)
+    # Eq. 5.6, with a 1e-3 relative tolerance (0.1 mm at R = 10 cm) for the optimiser's
+    # precision on the active step before the goal.
+    while np.linalg.norm(goal - points[-1]) > radius * (1 + 1e-3):
+        if len(points) > MAX_STEPS:
+            return PathResult(Status.PLANNING_FAILED, f'no path within {MAX_STEPS} steps of '
+                              f'R = {radius} m; check that the goal is reachable around the '
+                              'obstacles', np.array(points), steps, evaluations)
+        step = None
+        for attempt in range(4):
+            problem = StepProblem(robot, points[-1], goal, radius, regions,
+                                  d_rel + 0.05 * attempt, tool_angles)
+            settings = optim.Settings(population=population, iterations=iterations,
+                                      should_stop=should_stop)
+            result = optim.get(algorithm)(problem, bounds, rng, settings)
+            evaluations += result.evaluations
+            if not result.feasible:
+                break
+            u = problem.points(result.x[None])[0]
+            q_u = robot.inverse_kinematics(u, tool_angles=tool_angles, check=False)
+            q_prev = robot.inverse_kinematics(points[-1], tool_angles=tool_angles, check=False)
+            point_clear = float(collision.clearance(q_u))
+            segment_clear = collision.segment_clearance(q_prev, q_u)
+            if point_clear >= 0 and segment_clear >= 0:
+                d1, d2 = _nearest_d1_d2(regions, u, d_rel)
+                step = dict(objective=float(result.objective),
+                            step_length=float(np.linalg.norm(u - points[-1])), d1=d1, d2=d2,
+                            clearance_point_m=point_clear, clearance_segment_m=segment_clear,
+                            iterations=int(result.iterations),
+                            evaluations=int(result.evaluations), d_rel_used=d_rel + 0.05 * attempt)
+                break
+        if step is None:
+            return PathResult(Status.PLANNING_FAILED, f'step {len(points)}: no feasible point on '
+                              f'the sphere of R = {radius} m around {np.round(points[-1], 4)} '
+                              'clears the obstacles inside the workspace and joint limits; '
+                              'reduce d_rel or move the start', np.array(points), steps,
+                              evaluations)
+        points.append(u)
+        steps.append(step)
+    q_last = robot.inverse_kinematics(points[-1], tool_angles=tool_angles, check=False)
+    final_clear = collision.segment_clearance(q_last, q_goal)
+    points.append(goal)
+    steps.append(dict(objective=0.0, step_length=float(np.linalg.norm(goal - points[-2])),
+                      d1=_nearest_d1_d2(regions, goal, d_rel)[0],
+                      d2=_nearest_d1_d2(regions, goal, d_rel)[1],
+                      clearance_point_m=float(collision.clearance(q_goal)),
+                      clearance_segment_m=final_clear, iterations=0, evaluations=0,
+                      d_rel_used=None, goal=True))
+    if final_clear < 0:
+        return PathResult(Status.PLANNING_FAILED, 'the last segment into the goal touches an '
+                          'obstacle; move the goal away from it', np.array(points), steps,
+                          evaluations)
+    return PathResult(Status.OK, f'{len(points) - 2} intermediate points', np.array(points),
+                      steps, evaluations)
