@@ -102,7 +102,7 @@ def resolve_waypoints(robot, waypoints):
         raise
 
 
-def plan(request, robot=None, should_stop=None, progress=None):
+def plan(request, robot=None, should_stop=None, progress=None, start_state=None):
     """Plan a collision-free, dynamically feasible trajectory for a request.
 
     Parameters
@@ -114,6 +114,10 @@ def plan(request, robot=None, should_stop=None, progress=None):
         Polled once per optimiser iteration; True cancels the plan (status CANCELED).
     progress : callable, optional
         progress(iteration, best_objective, best_violation).
+    start_state : dict, optional
+        Replanning from a moving state: ``q`` (5,) replaces the first waypoint and
+        ``derivatives`` (3, 5) (velocity, acceleration, jerk) become the spline's boundary
+        values at t = 0, so the new trajectory joins the old one without a jump.
 
     Returns
     -------
@@ -122,7 +126,8 @@ def plan(request, robot=None, should_stop=None, progress=None):
     started = time.perf_counter()
     request_id = request.get('request_id') if isinstance(request, dict) else None
     try:
-        return _plan(request, robot or RpcRobot.from_config(), should_stop, progress, started)
+        return _plan(request, robot or RpcRobot.from_config(), should_stop, progress, started,
+                     start_state)
     except optim.Cancelled:
         return _fail(Status.CANCELED, 'plan cancelled (a ~/cancel call or a newer request)',
                      request_id, started)
@@ -139,11 +144,25 @@ def plan(request, robot=None, should_stop=None, progress=None):
                      request_id, started)
 
 
-def _plan(request, robot, should_stop, progress, started):
+def _plan(request, robot, should_stop, progress, started, start_state=None):
     request_id = request.get('request_id')
     options = {**DEFAULT_OPTIONS, **request.get('options', {})}
     obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request.get('obstacles', []))]
+    start_q = None
+    if start_state is not None:
+        start_q = np.asarray(start_state['q'], dtype=float)
+        request = dict(request, waypoints=dict(request['waypoints']))
+        if 'cartesian' in request['waypoints']:
+            cart = [list(p) for p in request['waypoints']['cartesian']]
+            cart[0] = robot.tool_position(start_q).tolist()
+            request['waypoints']['cartesian'] = cart
+        else:
+            joint = [list(p) for p in request['waypoints']['joint']]
+            joint[0] = start_q.tolist()
+            request['waypoints']['joint'] = joint
     q_way = resolve_waypoints(robot, request['waypoints'])
+    if start_q is not None:
+        q_way[0] = start_q
     steps = np.max(np.abs(np.diff(q_way, axis=0)), axis=1)
     if np.any(steps < 1e-9):
         index = int(np.argmax(steps < 1e-9))
@@ -170,6 +189,8 @@ def _plan(request, robot, should_stop, progress, started):
             steps.extend(leg.steps)
         points = np.asarray(points)
         q_way = robot.inverse_kinematics(points, tool_angles=angles)
+        if start_q is not None:
+            q_way[0] = start_q
         path = dict(points=points.tolist(), steps=steps, algorithm=name, evaluations=evaluations,
                     clearance_points_m=[float(c) for c in collision.clearance(q_way)],
                     clearance_segments_m=[s['clearance_segment_m'] for s in steps])
@@ -198,7 +219,9 @@ def _plan(request, robot, should_stop, progress, started):
     evaluator = TrajectoryEvaluator(robot, q_way, degree=int(options['degree']),
                                     objective=options['objective'],
                                     n_samples=int(options['n_samples']),
-                                    collision_checks=checks)
+                                    collision_checks=checks,
+                                    start_derivatives=None if start_state is None else
+                                    np.asarray(start_state['derivatives'], dtype=float))
     bounds = evaluator.interval_bounds()
     problem = LogScaledProblem(evaluator.problem(), bounds)
     name = options['algorithm']

@@ -1,0 +1,20 @@
+# Parameters of the rpc_planner node:
+#   ros2 run rpc_planning planner_node --ros-args --params-file config/planner.yaml
+rpc_planner:
+  ros__parameters:
+    algorithm: pso            # fma | pso | ga | slsqp | hybrid
+    degree: 5                 # 5 (Gasparetto-Zanotto) | 7 (Liu et al.)
+    objective: force          # force (Eq. 5.45 with Eq. 5.50) | force_inertial | time | time_jerk
+    step_radius: 0.10         # R [m], Table 6.1
+    d_rel: 0.10               # d_rel [m], Table 6.1 / Eq. 5.9
+    population: 0             # 0 = thesis default (Tables 6.11-6.13, 6.20-6.22)
+    iterations: 300           # Tables 6.20-6.22
+    tol_cov: 0.001            # tol.cov, Tables 6.20-6.22
+    tol_fp: 0.1               # tol.FP, Tables 6.20-6.22
+    seed: 0
+    n_samples: 51
+    sample_period: 0.01       # s between joint_trajectory points
+    planning_time_budget: 30.0
+    replan_on_change: true
+    splice_delay: 0.5
+    default_tool_angles: [-1.5707963267948966, 0.0]   # theta4 = -90 deg: tool pointing down

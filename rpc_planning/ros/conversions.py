@@ -1,0 +1,241 @@
+"""Message <-> core conversions for the nodes (no logic beyond the mapping)."""
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Pose, PoseStamped
+from nav_msgs.msg import Path
+from std_msgs.msg import ColorRGBA
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from rpc_planning.core.errors import InvalidInputError
+
+BASE_FRAME = 'rpc_base'
+
+
+def seconds_to_duration(seconds):
+    sec = int(math.floor(seconds))
+    return Duration(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1000000000)
+
+
+def duration_to_seconds(duration):
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def time_to_ns(stamp):
+    return stamp.sec * 1000000000 + stamp.nanosec
+
+
+def ns_to_time(ns):
+    return Time(sec=int(ns // 1000000000), nanosec=int(ns % 1000000000))
+
+
+def _check_frame(frame_id, what):
+    if frame_id not in ('', BASE_FRAME):
+        raise InvalidInputError(f'{what} is in frame {frame_id!r}; send it in {BASE_FRAME!r} '
+                                '(no TF lookup is done)')
+
+
+def _finite(values, what):
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidInputError(f'{what} contains NaN or infinite values')
+
+
+def marker_to_obstacle_dict(marker):
+    """One CUBE/SPHERE/CYLINDER marker -> an obstacle entry of the request format."""
+    ident = f'{marker.ns}/{marker.id}'
+    _check_frame(marker.header.frame_id, f'marker {ident}')
+    p, o, s = marker.pose.position, marker.pose.orientation, marker.scale
+    _finite((p.x, p.y, p.z, o.x, o.y, o.z, o.w, s.x, s.y, s.z), f'marker {ident}')
+    rotated = not (abs(o.x) < 1e-9 and abs(o.y) < 1e-9 and abs(o.z) < 1e-9)
+    if rotated:
+        raise InvalidInputError(f'marker {ident}: rotated obstacles are not supported; send an '
+                                'identity orientation (vertical cylinders, axis-aligned boxes)')
+    position = [p.x, p.y, p.z]
+    if marker.type == Marker.SPHERE:
+        if not (abs(s.x - s.y) < 1e-9 and abs(s.x - s.z) < 1e-9):
+            raise InvalidInputError(f'marker {ident}: a SPHERE needs equal scale x, y, z '
+                                    '(its diameter)')
+        return dict(id=ident, type='sphere', radius=s.x / 2, position=position)
+    if marker.type == Marker.CYLINDER:
+        if abs(s.x - s.y) > 1e-9:
+            raise InvalidInputError(f'marker {ident}: a CYLINDER needs scale x = y (diameter)')
+        return dict(id=ident, type='cylinder', radius=s.x / 2, height=s.z, position=position)
+    if marker.type == Marker.CUBE:
+        if abs(s.x - s.y) < 1e-12 and abs(s.x - s.z) < 1e-12:
+            return dict(id=ident, type='cube', edge=s.x, position=position)
+        return dict(id=ident, type='box', size=[s.x, s.y, s.z], position=position)
+    raise InvalidInputError(f'marker {ident}: type {marker.type} is not an obstacle; use CUBE '
+                            f'({Marker.CUBE}), SPHERE ({Marker.SPHERE}) or CYLINDER '
+                            f'({Marker.CYLINDER})')
+
+
+def apply_marker_array(store, msg, validate):
+    """Apply ADD/MODIFY, DELETE and DELETEALL of a MarkerArray to ``store`` (ns/id -> dict).
+
+    ``validate(entry)`` raises InvalidInputError for a bad obstacle. Returns the list of
+    error messages; good markers are applied even when others in the array are bad.
+    """
+    errors = []
+    for marker in msg.markers:
+        ident = f'{marker.ns}/{marker.id}'
+        if marker.action == Marker.DELETEALL:
+            store.clear()
+        elif marker.action == Marker.DELETE:
+            store.pop(ident, None)
+        elif marker.action == Marker.ADD:   # ADD == MODIFY == 0
+            try:
+                entry = marker_to_obstacle_dict(marker)
+                validate(entry)
+                store[ident] = entry
+            except InvalidInputError as exc:
+                errors.append(str(exc))
+        else:
+            errors.append(f'marker {ident}: unknown action {marker.action}')
+    return errors
+
+
+def quaternion_to_matrix(q):
+    x, y, z, w = q
+    n = x * x + y * y + z * z + w * w
+    if n < 1e-12:
+        return None
+    s = 2.0 / n
+    return np.array([[1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+                     [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+                     [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]])
+
+
+def pose_array_to_waypoints(msg, robot, default_tool_angles):
+    """PoseArray -> the request's ``waypoints`` entry.
+
+    All orientations zero (the "default tool orientation" convention): Cartesian waypoints
+    with the default tool angles, so the path planner runs around obstacles. Otherwise every
+    pose is solved by inverse kinematics and sent as joint waypoints.
+    """
+    _check_frame(msg.header.frame_id, 'the waypoints PoseArray')
+    if len(msg.poses) < 2:
+        raise InvalidInputError(f'waypoints need at least a start and a goal; got '
+                                f'{len(msg.poses)} pose(s)')
+    positions, rotations = [], []
+    for i, pose in enumerate(msg.poses):
+        p, o = pose.position, pose.orientation
+        _finite((p.x, p.y, p.z, o.x, o.y, o.z, o.w), f'waypoint {i}')
+        positions.append([p.x, p.y, p.z])
+        rotations.append(quaternion_to_matrix((o.x, o.y, o.z, o.w)))
+    if all(r is None for r in rotations):
+        return dict(cartesian=positions, tool_angles=list(default_tool_angles))
+    joints = []
+    for i, (pos, rot) in enumerate(zip(positions, rotations)):
+        if rot is None:
+            q = robot.inverse_kinematics(np.array(pos), tool_angles=default_tool_angles)
+        else:
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = rot, pos
+            q = robot.inverse_kinematics(pose)
+        joints.append(q.tolist())
+    return dict(joint=joints)
+
+
+def trajectory_message(robot, spline, sample_period, stamp=None):
+    """Dense JointTrajectory of a planned spline: points every ``sample_period`` seconds.
+
+    The last point is the goal at rest; ``time_from_start`` strictly increases.
+    """
+    duration = float(spline.duration[0])
+    n = max(int(math.ceil(duration / sample_period)), 1)
+    t = np.minimum(np.arange(n + 1) * sample_period, duration)
+    if n >= 1 and t[-1] - t[-2] < 1e-6:   # avoid a duplicate last time
+        t = np.delete(t, -2)
+    states = spline.evaluate(t[None], 2)[:, 0]
+    effort = robot.inverse_dynamics(states[0], states[1], states[2])
+    states[1][-1] = 0.0   # exactly at rest (the spline gives ~1e-13)
+    states[2][-1] = 0.0
+    msg = JointTrajectory()
+    msg.header.frame_id = BASE_FRAME
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.joint_names = list(robot.joint_names)
+    for k in range(len(t)):
+        point = JointTrajectoryPoint()
+        point.positions = states[0][k].tolist()
+        point.velocities = states[1][k].tolist()
+        point.accelerations = states[2][k].tolist()
+        point.effort = effort[k].tolist()
+        point.time_from_start = seconds_to_duration(float(t[k]))
+        msg.points.append(point)
+    return msg
+
+
+def path_message(points, stamp):
+    msg = Path()
+    msg.header.frame_id = BASE_FRAME
+    msg.header.stamp = stamp
+    for p in points:
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose = Pose()
+        pose.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def _color(r, g, b, a=1.0):
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def planning_markers(obstacles, regions, path_points, tool_trace, stamp):
+    """MarkerArray: obstacles, their collision regions, the path and the tool-tip trace."""
+    out = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header.frame_id = BASE_FRAME
+    out.markers.append(clear)
+
+    def base(ns, ident, kind):
+        m = Marker(ns=ns, id=ident, type=kind, action=Marker.ADD)
+        m.header.frame_id = BASE_FRAME
+        m.header.stamp = stamp
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 0.005
+        return m
+
+    for i, obs in enumerate(obstacles):
+        kind = {'sphere': Marker.SPHERE, 'cylinder': Marker.CYLINDER}.get(obs.kind, Marker.CUBE)
+        m = base('obstacles', i, kind)
+        m.pose.position = Point(x=float(obs.position[0]), y=float(obs.position[1]),
+                                z=float(obs.position[2]))
+        m.scale.x, m.scale.y, m.scale.z = (float(v) for v in obs.size)
+        m.color = _color(0.8, 0.2, 0.2, 0.6)
+        out.markers.append(m)
+    for i, reg in enumerate(regions):
+        # The bounding parabola in the horizontal plane through the obstacle centre.
+        m = base('collision_regions', i, Marker.LINE_STRIP)
+        c = reg.obstacle.position
+        e_y = np.array([c[0], c[1], 0.0]) / reg.distance
+        e_x = np.array([e_y[1], -e_y[0], 0.0])
+        x = np.linspace(-0.15, 0.15, 41)
+        y = reg.vertex_distance + x ** 2 / (4 * reg.focal_length)
+        for xi, yi in zip(x, y):
+            p = xi * e_x + yi * e_y
+            m.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(c[2])))
+        m.color = _color(1.0, 0.6, 0.0, 0.9)
+        out.markers.append(m)
+    if path_points is not None and len(path_points):
+        line = base('path', 0, Marker.LINE_STRIP)
+        dots = base('path', 1, Marker.SPHERE_LIST)
+        dots.scale.x = dots.scale.y = dots.scale.z = 0.015
+        for p in path_points:
+            pt = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+            line.points.append(pt)
+            dots.points.append(pt)
+        line.color = dots.color = _color(0.1, 0.4, 1.0)
+        out.markers.extend([line, dots])
+    if tool_trace is not None and len(tool_trace):
+        trace = base('tool_trace', 0, Marker.LINE_STRIP)
+        for p in tool_trace:
+            trace.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
+        trace.color = _color(0.1, 0.8, 0.2)
+        out.markers.append(trace)
+    return out

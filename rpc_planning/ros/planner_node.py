@@ -1,0 +1,332 @@
+"""``planner_node``: the online planning service (node ``rpc_planner``).
+
+Thin adapter: it converts messages to a core request, runs ``pipeline.plan`` on a worker
+thread (so the executor keeps answering), and converts the result back. Interface contract:
+docs/ros_interface.md.
+"""
+import copy
+import json
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from rpc_planning.core import io as rpc_io
+from rpc_planning.core.errors import InvalidInputError, RpcPlanningError, Status
+from rpc_planning.core.obstacles import obstacle_from_dict
+from rpc_planning.core.optim import ALGORITHMS
+from rpc_planning.core.pipeline import PlanResult, plan
+from rpc_planning.core.regions import make_region
+from rpc_planning.core.robot import RpcRobot
+from rpc_planning.ros import conversions as conv
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+
+# name: (default, description, range or choices)
+PARAMETERS = {
+    'algorithm': ('pso', 'optimiser: fma, pso, ga, slsqp or hybrid', ALGORITHMS),
+    'degree': (5, 'B-spline degree (5: Gasparetto-Zanotto, 7: Liu et al.)', (5, 7)),
+    'objective': ('force', 'force, force_inertial, time or time_jerk',
+                  ('force', 'force_inertial', 'time', 'time_jerk')),
+    'step_radius': (0.10, 'path step radius R [m] (Table 6.1)', (0.01, 0.5)),
+    'd_rel': (0.10, 'relative distance d_rel of Eq. 5.9 [m] (Table 6.1)', (0.0, 0.5)),
+    'population': (0, 'population size; 0 = thesis default of the algorithm', (0, 1000)),
+    'iterations': (300, 'maximum iterations (Tables 6.20-6.22)', (1, 100000)),
+    'tol_cov': (1e-3, 'stopping tolerance on the coefficient of variation', (1e-9, 1.0)),
+    'tol_fp': (1e-1, 'stopping tolerance on the penalty', (0.0, 10.0)),
+    'seed': (0, 'random seed (same seed, same plan)', (0, 2 ** 31 - 1)),
+    'n_samples': (51, 'samples per candidate in the optimiser (odd)', (11, 10001)),
+    'sample_period': (0.01, 'joint_trajectory point spacing [s]', (1e-4, 1.0)),
+    'planning_time_budget': (30.0, 'time budget per plan [s]: best feasible so far, or '
+                             'TIMED_OUT', (0.01, 3600.0)),
+    'replan_on_change': (True, 'replan from the splice state when obstacles change while a '
+                         'trajectory executes', None),
+    'splice_delay': (0.5, 'how far ahead of "now" a replanned trajectory starts [s]',
+                     (0.0, 10.0)),
+    'default_tool_angles': ([-1.5707963267948966, 0.0], '(theta4, theta5) used for poses '
+                            'with a zero quaternion (tool pointing down)', None),
+}
+
+
+class PlanJob:
+    """One plan request on the worker thread."""
+
+    def __init__(self, request, start_state=None, publish=True, stamp_ns=None):
+        self.request = request
+        self.start_state = start_state
+        self.publish = publish
+        self.stamp_ns = stamp_ns
+        self.cancel = threading.Event()
+        self.done = threading.Event()
+        self.result = None
+
+
+class PlannerNode(Node):
+    """The ``rpc_planner`` node."""
+
+    def __init__(self, **kwargs):
+        super().__init__('rpc_planner', **kwargs)
+        self.robot = RpcRobot.from_config()
+        self._declare_parameters()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        group = ReentrantCallbackGroup()
+        self.obstacles = {}                   # 'ns/id' -> obstacle dict
+        self.waypoints = None                 # request 'waypoints' entry
+        self.executing = None                 # (spline, start_ns, request) of the last plan
+        self._lock = threading.Lock()
+        self._current = None
+        self.traj_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
+        self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
+        self.markers_pub = self.create_publisher(MarkerArray, '~/markers', LATCHED)
+        self.report_pub = self.create_publisher(String, '~/report', 10)
+        self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles, LATCHED,
+                                 callback_group=group)
+        self.create_subscription(PoseArray, 'waypoints', self._on_waypoints, LATCHED,
+                                 callback_group=group)
+        self.create_subscription(String, 'plan_request', self._on_plan_request, 10,
+                                 callback_group=group)
+        self.create_service(Trigger, '~/plan', self._on_plan, callback_group=group)
+        self.create_service(Trigger, '~/cancel', self._on_cancel, callback_group=group)
+        self.get_logger().info('rpc_planner ready')
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_parameters(self):
+        for name, (default, text, bounds) in PARAMETERS.items():
+            descriptor = ParameterDescriptor(description=text)
+            if isinstance(bounds, tuple) and len(bounds) == 2 and not isinstance(default, str) \
+                    and not isinstance(bounds[0], str) and name != 'degree':
+                if isinstance(default, float):
+                    descriptor.floating_point_range = [FloatingPointRange(
+                        from_value=float(bounds[0]), to_value=float(bounds[1]))]
+                else:
+                    descriptor.integer_range = [IntegerRange(from_value=int(bounds[0]),
+                                                             to_value=int(bounds[1]), step=1)]
+            elif bounds is not None:
+                descriptor.additional_constraints = f'one of {list(bounds)}'
+            self.declare_parameter(name, default, descriptor)
+
+    def _on_set_parameters(self, params):
+        for p in params:
+            spec = PARAMETERS.get(p.name)
+            if spec is None:
+                continue
+            default, _, bounds = spec
+            value = p.value
+            if p.name in ('algorithm', 'objective', 'degree') and value not in bounds:
+                return SetParametersResult(successful=False, reason=(
+                    f'{p.name} must be one of {list(bounds)}, got {value!r}'))
+            if p.name == 'default_tool_angles':
+                if len(value) != 2 or not all(np.isfinite(value)):
+                    return SetParametersResult(successful=False,
+                                               reason='default_tool_angles needs 2 finite numbers')
+            if p.name == 'n_samples' and int(value) % 2 == 0:
+                return SetParametersResult(successful=False,
+                                           reason='n_samples must be odd (Simpson rule)')
+        return SetParametersResult(successful=True)
+
+    def param(self, name):
+        return self.get_parameter(name).value
+
+    def options(self):
+        opts = dict(algorithm=self.param('algorithm'), degree=int(self.param('degree')),
+                    objective=self.param('objective'), seed=int(self.param('seed')),
+                    iterations=int(self.param('iterations')),
+                    tol_cov=float(self.param('tol_cov')), tol_fp=float(self.param('tol_fp')),
+                    n_samples=int(self.param('n_samples')),
+                    sample_period=float(self.param('sample_period')),
+                    time_budget_s=float(self.param('planning_time_budget')),
+                    step_radius=float(self.param('step_radius')),
+                    d_rel=float(self.param('d_rel')))
+        if int(self.param('population')) > 0:
+            opts['population'] = int(self.param('population'))
+        return opts
+
+    # ------------------------------------------------------------------ inputs
+    def _on_obstacles(self, msg):
+        try:
+            errors = conv.apply_marker_array(self.obstacles, msg, obstacle_from_dict)
+        except Exception as exc:   # keep serving whatever arrives
+            errors = [f'obstacles message rejected: {type(exc).__name__}: {exc}']
+        for error in errors[:20]:
+            self._publish_report(PlanResult(Status.INVALID_INPUT, error).report())
+        if len(errors) > 20:
+            self._publish_report(PlanResult(Status.INVALID_INPUT,
+                                            f'{len(errors) - 20} more bad markers').report())
+        self._maybe_replan()
+
+    def _on_waypoints(self, msg):
+        try:
+            self.waypoints = conv.pose_array_to_waypoints(msg, self.robot,
+                                                          self.param('default_tool_angles'))
+        except (InvalidInputError, RpcPlanningError) as exc:
+            self.waypoints = None
+            status = Status.UNREACHABLE if 'IKError' in type(exc).__name__ else \
+                Status.INVALID_INPUT
+            self._publish_report(PlanResult(status, f'waypoints rejected: {exc}').report())
+
+    def _on_plan_request(self, msg):
+        try:
+            request = rpc_io.parse_request_json(msg.data)
+        except InvalidInputError as exc:
+            rid = _request_id_of(msg.data)
+            self._publish_report(PlanResult(Status.INVALID_INPUT, str(exc),
+                                            request_id=rid).report())
+            return
+        options = self.options()
+        options.update(request.get('options', {}))
+        request['options'] = options
+        self.submit(PlanJob(request))
+
+    # ------------------------------------------------------------------ services
+    def current_request(self):
+        if self.waypoints is None:
+            return None
+        return dict(waypoints=copy.deepcopy(self.waypoints),
+                    obstacles=list(self.obstacles.values()), options=self.options())
+
+    def _on_plan(self, request, response):
+        plan_request = self.current_request()
+        if plan_request is None:
+            result = PlanResult(Status.INVALID_INPUT, 'no waypoints yet: publish a PoseArray '
+                                '(start, via points, goal) on "waypoints" first')
+            self._publish_report(result.report())
+            response.success, response.message = False, json.dumps(_summary(result.report()))
+            return response
+        job = self.submit(PlanJob(plan_request))
+        job.done.wait()
+        report = job.result.report(dense=False)
+        response.success = job.result.ok
+        response.message = json.dumps(_summary(report))
+        return response
+
+    def _on_cancel(self, request, response):
+        with self._lock:
+            job = self._current
+        if job is None or job.done.is_set():
+            response.success, response.message = False, 'no plan in progress'
+        else:
+            job.cancel.set()
+            response.success, response.message = True, 'cancel requested'
+        return response
+
+    # ------------------------------------------------------------------ planning
+    def submit(self, job):
+        """Run ``job`` on a worker thread; a newer job cancels the one in progress."""
+        with self._lock:
+            if self._current is not None:
+                self._current.cancel.set()
+            self._current = job
+        threading.Thread(target=self._run, args=(job,), daemon=True).start()
+        return job
+
+    def _run(self, job):
+        try:
+            result = plan(job.request, self.robot, should_stop=job.cancel.is_set,
+                          start_state=job.start_state)
+        except Exception as exc:   # never let the worker die silently
+            result = PlanResult(Status.PLANNING_FAILED, f'internal error: {exc!r}',
+                                request_id=job.request.get('request_id'))
+        job.result = result
+        try:
+            self._publish_result(job, result)
+        finally:
+            job.done.set()
+
+    def _publish_result(self, job, result):
+        report = result.report(dense=False)
+        if result.ok and result.spline is not None and job.publish:
+            now_ns = self.get_clock().now().nanoseconds
+            stamp_ns = job.stamp_ns
+            msg = conv.trajectory_message(self.robot, result.spline,
+                                          float(job.request['options'].get('sample_period',
+                                                                           0.01)),
+                                          stamp=conv.ns_to_time(stamp_ns) if stamp_ns else None)
+            start_ns = stamp_ns or now_ns
+            self.executing = (result.spline, start_ns, job.request)
+            self.traj_pub.publish(msg)
+            stamp = self.get_clock().now().to_msg()
+            points = np.asarray(result.path['points']) if result.path else None
+            self.path_pub.publish(conv.path_message(points if points is not None else [], stamp))
+            obstacles = [obstacle_from_dict(o, i)
+                         for i, o in enumerate(job.request.get('obstacles', []))]
+            regions = []
+            for obs in obstacles:
+                try:
+                    regions.append(make_region(obs))
+                except ValueError:
+                    pass
+            trace = self.robot.tool_position(np.asarray(result.trajectory['positions'])[::5])
+            self.markers_pub.publish(conv.planning_markers(obstacles, regions, points, trace,
+                                                           stamp))
+        self._publish_report(report)
+
+    def _publish_report(self, report):
+        self.report_pub.publish(String(data=json.dumps(report)))
+
+    def _maybe_replan(self):
+        """Obstacles changed: replan from the state at the splice time if executing."""
+        if not self.param('replan_on_change') or self.executing is None:
+            return
+        spline, start_ns, request = self.executing
+        now_ns = self.get_clock().now().nanoseconds
+        splice = (now_ns - start_ns) * 1e-9 + float(self.param('splice_delay'))
+        if splice >= float(spline.duration[0]) or splice < 0:
+            return
+        states = spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
+        start_state = dict(q=states[0], derivatives=states[1:4])
+        new_request = dict(request, obstacles=list(self.obstacles.values()))
+        new_request['options'] = dict(request['options'])
+        self.submit(PlanJob(new_request, start_state=start_state,
+                            stamp_ns=start_ns + int(round(splice * 1e9))))
+
+
+def _summary(report):
+    keys = ('request_id', 'status', 'error_code', 'message', 'timing', 'objective',
+            'min_clearance_m')
+    out = {k: report[k] for k in keys if k in report}
+    if 'trajectory' in report:
+        out['motion_time_s'] = report['trajectory'].get('motion_time_s')
+    return out
+
+
+def _request_id_of(text):
+    try:
+        value = json.loads(text)
+        rid = value.get('request_id') if isinstance(value, dict) else None
+        return rid if isinstance(rid, str) else None
+    except Exception:
+        return None
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
