@@ -257,16 +257,32 @@ def _plan(request, robot, should_stop, progress, started, start_state=None):
                    timing, algorithm, path)
 
 
-def _finish(robot, evaluator, h, result, options, collision, request_id, started, timing,
-            algorithm, path):
+def _dense_check(evaluator, h, sample_period):
     spline = evaluator.splines(h[None])
     duration = float(spline.duration[0])
-    n_dense = max(int(np.ceil(duration / float(options['sample_period']))) + 1, 3)
+    n_dense = max(int(np.ceil(duration / sample_period)) + 1, 3)
     t = np.linspace(0.0, duration, n_dense)[None]
     states = spline.evaluate(t, 3)[:, 0]
-    tau = robot.inverse_dynamics(states[0], states[1], states[2])
-    # Re-check the dense samples: the optimiser saw only n_samples per candidate.
-    ev = evaluator.evaluate_samples(t, states[:, None], tau[None])
+    tau = evaluator.robot.inverse_dynamics(states[0], states[1], states[2])
+    return spline, t, states, tau, evaluator.evaluate_samples(t, states[:, None], tau[None])
+
+
+def _finish(robot, evaluator, h, result, options, collision, request_id, started, timing,
+            algorithm, path):
+    # The optimiser saw n_samples per candidate; a peak between them can exceed a limit by a
+    # little. Velocity, acceleration and jerk scale as 1/s, 1/s^2, 1/s^3 under h -> s h, so
+    # such a miss is repaired by slowing down just enough (at most five tries).
+    period = float(options['sample_period'])
+    for _ in range(5):
+        spline, t, states, tau, ev = _dense_check(evaluator, h, period)
+        kinematic = max(ev.violations[k][0] for k in ('velocity', 'acceleration', 'jerk'))
+        others = sum(ev.violations[k][0] for k in ev.violations
+                     if k not in ('velocity', 'acceleration', 'jerk'))
+        if kinematic <= 0 or others > 0:
+            break
+        h = h * (1.0 + kinematic) ** (1.0 / 3.0) * 1.002
+
+    duration = float(spline.duration[0])
     violations = {k: float(v[0]) for k, v in ev.violations.items()}
     lim = evaluator.limits
     peaks = dict(velocity=np.abs(states[1]).max(0).tolist(),

@@ -65,9 +65,10 @@ PARAMETERS = {
 class PlanJob:
     """One plan request on the worker thread."""
 
-    def __init__(self, request, start_state=None, publish=True, stamp_ns=None):
+    def __init__(self, request, start_state=None, publish=True, stamp_ns=None, splice_s=None):
         self.request = request
         self.start_state = start_state
+        self.splice_s = splice_s
         self.publish = publish
         self.stamp_ns = stamp_ns
         self.cancel = threading.Event()
@@ -157,6 +158,7 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_obstacles(self, msg):
+        before = json.dumps(self.obstacles, sort_keys=True)
         try:
             errors = conv.apply_marker_array(self.obstacles, msg, obstacle_from_dict)
         except Exception as exc:   # keep serving whatever arrives
@@ -166,7 +168,8 @@ class PlannerNode(Node):
         if len(errors) > 20:
             self._publish_report(PlanResult(Status.INVALID_INPUT,
                                             f'{len(errors) - 20} more bad markers').report())
-        self._maybe_replan()
+        if json.dumps(self.obstacles, sort_keys=True) != before:
+            self._maybe_replan()
 
     def _on_waypoints(self, msg):
         try:
@@ -257,6 +260,7 @@ class PlannerNode(Node):
                                           stamp=conv.ns_to_time(stamp_ns) if stamp_ns else None)
             start_ns = stamp_ns or now_ns
             self.executing = (result.spline, start_ns, job.request)
+            report['start_time_ns'] = int(start_ns)
             self.traj_pub.publish(msg)
             stamp = self.get_clock().now().to_msg()
             points = np.asarray(result.path['points']) if result.path else None
@@ -272,6 +276,11 @@ class PlannerNode(Node):
             trace = self.robot.tool_position(np.asarray(result.trajectory['positions'])[::5])
             self.markers_pub.publish(conv.planning_markers(obstacles, regions, points, trace,
                                                            stamp))
+        if job.start_state is not None:
+            report['replan'] = dict(splice_s=job.splice_s, stamp_ns=job.stamp_ns,
+                                    start_positions=np.asarray(job.start_state['q']).tolist(),
+                                    start_derivatives=np.asarray(
+                                        job.start_state['derivatives']).tolist())
         self._publish_report(report)
 
     def _publish_report(self, report):
@@ -291,7 +300,7 @@ class PlannerNode(Node):
         new_request = dict(request, obstacles=list(self.obstacles.values()))
         new_request['options'] = dict(request['options'])
         self.submit(PlanJob(new_request, start_state=start_state,
-                            stamp_ns=start_ns + int(round(splice * 1e9))))
+                            stamp_ns=start_ns + int(round(splice * 1e9)), splice_s=splice))
 
 
 def _summary(report):

@@ -1,0 +1,301 @@
+"""The rpc_planner node, in-process and across processes (issue: planner node)."""
+import copy
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseArray
+from std_msgs.msg import String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ros_helpers import Harness, check_like_jtc, load_scenario, obstacle_markers, pose_array, \
+    wait_for
+from rpc_planning.core import io as rpc_io
+from rpc_planning.core.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.trajectory import interpolate
+from rpc_planning.ros.planner_node import PlannerNode
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope='module')
+def harness():
+    h = Harness(lambda ctx: PlannerNode(context=ctx))
+    yield h
+    h.close()
+
+
+def check_against_scenario(robot, scenario, msg):
+    t, q, qd, qdd, effort = check_like_jtc(msg, robot)
+    start, goal = np.asarray(scenario['waypoints']['cartesian'])[[0, -1]]
+    np.testing.assert_allclose(robot.tool_position(q[0]), start, atol=1e-6)
+    np.testing.assert_allclose(robot.tool_position(q[-1]), goal, atol=1e-6)
+    lim = robot.limits
+    assert np.all(np.abs(qd) <= lim.velocity_max) and np.all(np.abs(qdd) <= lim.acceleration_max)
+    assert np.all(np.abs(effort) <= lim.torque_max)
+    assert robot.within_limits(q).all()
+    model = CollisionModel(robot, [obstacle_from_dict(o) for o in scenario['obstacles']])
+    assert model.clearance(q).min() >= 0.0
+    return t
+
+
+def test_plan_service_with_topics(harness, robot):
+    scenario = load_scenario('case1_cube')
+    harness.obstacle_pub.publish(obstacle_markers(scenario['obstacles']))
+    harness.waypoint_pub.publish(pose_array(scenario['waypoints']['cartesian']))
+    time.sleep(0.5)
+    count = len(harness.trajectories)
+    response = harness.call(harness.plan_client)
+    summary = json.loads(response.message)
+    assert response.success, summary
+    assert summary['status'] == 'OK' and summary['error_code'] == 1
+    assert {'timing', 'objective', 'message'} <= set(summary)
+    assert wait_for(lambda: len(harness.trajectories) > count)
+    check_against_scenario(robot, scenario, harness.trajectories[-1])
+
+
+def test_plan_request_json_with_request_id(harness, robot):
+    scenario = load_scenario('case2_sphere')
+    scenario['request_id'] = 'json-1'
+    count = len(harness.trajectories)
+    harness.request_pub.publish(String(data=json.dumps(scenario)))
+    assert wait_for(lambda: any(r.get('request_id') == 'json-1' for r in harness.reports))
+    report = [r for r in harness.reports if r.get('request_id') == 'json-1'][-1]
+    rpc_io.validate(report, 'plan_report.schema.json')
+    assert report['status'] == 'OK', report['message']
+    assert wait_for(lambda: len(harness.trajectories) > count)
+    check_against_scenario(robot, scenario, harness.trajectories[-1])
+
+
+def slow_request(request_id):
+    slow = load_scenario('t5')
+    slow['request_id'] = request_id
+    slow['options'].update(algorithm='fma', iterations=100000, tol_cov=1e-12)
+    return slow
+
+
+def test_answers_while_planning_and_cancel(harness):
+    harness.request_pub.publish(String(data=json.dumps(slow_request('slow-1'))))
+    time.sleep(0.5)
+    # A second request while the first is still planning: answered; the stale one cancelled.
+    scenario = load_scenario('case3_cube')
+    harness.obstacle_pub.publish(obstacle_markers(scenario['obstacles']))
+    harness.waypoint_pub.publish(pose_array(scenario['waypoints']['cartesian']))
+    time.sleep(0.3)
+    started = time.monotonic()
+    response = harness.call(harness.plan_client)
+    assert json.loads(response.message)['status'] == 'OK'
+    assert time.monotonic() - started < 20.0
+    assert wait_for(lambda: any(r.get('request_id') == 'slow-1' and r['status'] == 'CANCELED'
+                                for r in harness.reports))
+    # ~/cancel stops a plan in progress.
+    harness.request_pub.publish(String(data=json.dumps(slow_request('slow-2'))))
+    time.sleep(0.5)
+    response = harness.call(harness.cancel_client)
+    assert response.success
+    assert wait_for(lambda: any(r.get('request_id') == 'slow-2' and r['status'] == 'CANCELED'
+                                and r['error_code'] == -7 for r in harness.reports), 10)
+
+
+def test_replan_on_obstacle_change(harness, robot):
+    scenario = load_scenario('case2_cube')
+    harness.obstacle_pub.publish(obstacle_markers(scenario['obstacles']))
+    harness.waypoint_pub.publish(pose_array(scenario['waypoints']['cartesian']))
+    time.sleep(0.3)
+    response = harness.call(harness.plan_client)
+    assert response.success
+    first = [r for r in harness.reports if r['status'] == 'OK'][-1]
+    count, n_reports = len(harness.trajectories), len(harness.reports)
+    time.sleep(0.2)
+    # A second obstacle appears in front of the remaining path.
+    # In the arm's way on the old trajectory (clearance -0.035 m there), not shadowing the goal.
+    new_obstacle = dict(type='sphere', radius=0.02, position=[0.085, 0.259, 0.433])
+    moved = scenario['obstacles'] + [new_obstacle]
+    harness.obstacle_pub.publish(obstacle_markers(moved))
+    assert wait_for(lambda: any('replan' in r for r in harness.reports[n_reports:]), 30)
+    replan = [r for r in harness.reports[n_reports:] if 'replan' in r][-1]
+    assert replan['status'] == 'OK', replan['message']
+    assert wait_for(lambda: len(harness.trajectories) > count)
+    new = harness.trajectories[-1]
+    # Rebuild the old spline from its report and evaluate it at the splice time.
+    traj = first['trajectory']
+    old = interpolate(np.asarray(traj['waypoints']), np.diff(traj['waypoint_times'])[None],
+                      traj['degree'])
+    splice = replan['replan']['splice_s']
+    state = old.evaluate(np.array([[splice]]), 2)[:, 0, 0]
+    p0 = new.points[0]
+    np.testing.assert_allclose(p0.positions, state[0], atol=1e-6)
+    np.testing.assert_allclose(p0.velocities, state[1], atol=1e-6)
+    np.testing.assert_allclose(p0.accelerations, state[2], atol=1e-6)
+    stamp_ns = new.header.stamp.sec * 1_000_000_000 + new.header.stamp.nanosec
+    assert abs(stamp_ns - (first['start_time_ns'] + splice * 1e9)) < 1e3
+    q = np.array([p.positions for p in new.points])
+    model = CollisionModel(robot, [obstacle_from_dict(o) for o in moved])
+    assert model.clearance(q).min() >= 0.0
+
+
+def marker(kind=Marker.SPHERE, scale=(0.1, 0.1, 0.1), frame='rpc_base', pos=(0.0, 0.37, 0.36),
+           action=Marker.ADD, quat=(0.0, 0.0, 0.0, 1.0)):
+    m = Marker(ns='bad', id=0, type=kind, action=action)
+    m.header.frame_id = frame
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = pos
+    (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+     m.pose.orientation.w) = quat
+    m.scale.x, m.scale.y, m.scale.z = scale
+    return MarkerArray(markers=[m])
+
+
+T5 = load_scenario('t5')
+CASE = load_scenario('case1_cube')
+
+
+def request_with(**changes):
+    req = copy.deepcopy(CASE)
+    for key, value in changes.items():
+        if value is None:
+            req.pop(key, None)
+        else:
+            req[key] = value
+    return json.dumps(req)
+
+
+def cart(points):
+    return dict(cartesian=points)
+
+
+BAD_REQUESTS = [
+    ('{not json', -2, 'not valid JSON'),
+    ('[1, 2, 3]', -2, 'JSON object'),
+    ('"just a string"', -2, 'JSON object'),
+    ('{}', -2, 'waypoints'),
+    (request_with(waypoints={'joint': [[0, 0.2, 0.1, 0, 0]]}), -2, 'waypoints'),
+    (request_with(waypoints={'joint': [[0, 0.2, 0.1, 0]] * 2}), -2, 'waypoints'),
+    (request_with(waypoints=cart([[0.0, 0.4, 0.4]])), -2, 'waypoints'),
+    (request_with(waypoints=cart([[0.0, 0.4, 'x'], [0.1, 0.4, 0.4]])), -2, 'waypoints'),
+    (request_with(waypoints={'joint': [[9, 0.2, 0.1, 0, 0], [0, 0.2, 0.1, 0, 0]]}), -16,
+     'rpc_joint1'),
+    (request_with(waypoints={'joint': [[0, 0.2, 0.1, 0, 0], [0, 0.2, 0.1, 0, 0]]}), -2,
+     'identical'),
+    (request_with(waypoints=cart([[0.0, 0.9, 0.4], [0.1, 0.4, 0.4]])), -31, 'rpc_joint3'),
+    (request_with(waypoints=cart([[0.0, 0.3, 0.99], [0.1, 0.4, 0.4]])), -31, 'rpc_joint2'),
+    (request_with(waypoints=cart([[0.0, 0.0, 0.4], [0.1, 0.4, 0.4]])), -31, 'singular'),
+    (request_with(obstacles=[{'type': 'cone', 'position': [0, 0.4, 0.4]}]), -2, 'obstacles'),
+    (request_with(obstacles=[{'type': 'sphere', 'radius': 0, 'position': [0, 0.4, 0.4]}]), -2,
+     'positive'),
+    (request_with(obstacles=[{'type': 'sphere', 'radius': -1, 'position': [0, 0.4, 0.4]}]), -2,
+     'positive'),
+    (request_with(obstacles=[{'type': 'cube', 'position': [0, 0.4, 0.4]}]), -2, 'edge'),
+    (request_with(obstacles=[{'type': 'sphere', 'radius': 0.05, 'position': [0, 0.4]}]), -2,
+     'position'),
+    (request_with(obstacles=[{'type': 'sphere', 'radius': 0.05,
+                              'position': [-0.10, 0.3224, 0.2130]}]), -10, 'start'),
+    (request_with(obstacles=[{'type': 'sphere', 'radius': 0.05,
+                              'position': [0.20, 0.3224, 0.5130]}]), -12, 'goal'),
+    (request_with(options={'algorithm': 'simplex'}), -2, 'options'),
+    (request_with(options={'degree': 6}), -2, 'options'),
+    (request_with(options={'objective': 'speed'}), -2, 'options'),
+    (request_with(options={'seed': -3}), -2, 'options'),
+    (request_with(unknown_key=1), -2, 'unknown_key'),
+    ('{"waypoints": {"joint": [[NaN, 0.2, 0.1, 0, 0], [0, 0.2, 0.1, 0, 0]]}}', -2, 'NaN'),
+    ('[' * 5000 + ']' * 5000, -2, 'JSON'),
+]
+
+
+def test_bad_requests_table(harness):
+    assert len(BAD_REQUESTS) >= 25
+    for k, (text, code, words) in enumerate(BAD_REQUESTS):
+        n = len(harness.reports)
+        harness.request_pub.publish(String(data=text))
+        assert wait_for(lambda: len(harness.reports) > n, 30), f'no report for case {k}'
+        report = harness.reports[-1]
+        assert report['error_code'] == code, (k, report)
+        assert words in report['message'], (k, report['message'])
+        assert report['message']
+    # ... and the node still plans a good request afterwards.
+    good = copy.deepcopy(CASE)
+    good['request_id'] = 'after-bad'
+    harness.request_pub.publish(String(data=json.dumps(good)))
+    assert wait_for(lambda: any(r.get('request_id') == 'after-bad' and r['status'] == 'OK'
+                                for r in harness.reports), 30)
+
+
+BAD_MARKERS = [
+    (marker(kind=Marker.ARROW), 'not an obstacle'),
+    (marker(scale=(0.0, 0.0, 0.0)), 'positive'),
+    (marker(scale=(0.1, 0.2, 0.1)), 'equal scale'),
+    (marker(kind=Marker.CYLINDER, scale=(0.1, 0.2, 0.3)), 'scale x = y'),
+    (marker(frame='world'), "frame 'world'"),
+    (marker(pos=(float('nan'), 0.3, 0.3)), 'NaN'),
+    (marker(quat=(0.0, 0.38, 0.0, 0.92)), 'rotated'),
+]
+
+
+def test_bad_markers_and_waypoints(harness):
+    for k, (msg, words) in enumerate(BAD_MARKERS):
+        n = len(harness.reports)
+        harness.obstacle_pub.publish(msg)
+        assert wait_for(lambda: len(harness.reports) > n, 10), k
+        assert words in harness.reports[-1]['message'], (k, harness.reports[-1])
+    harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    for poses, code, words in [([[0.0, 0.4, 0.4]], -2, 'at least a start and a goal'),
+                               ([[float('nan'), 0.4, 0.4], [0, 0.4, 0.4]], -2, 'NaN'),
+                               ([[0.0, 0.9, 0.4], [0.1, 0.4, 0.4]], -31, 'rpc_joint2 = -0.0513')]:
+        msg = pose_array(poses)
+        if code == -31:
+            msg.poses[0].orientation.w = 1.0     # a full pose: IK of every waypoint
+        n = len(harness.reports)
+        harness.waypoint_pub.publish(msg)
+        assert wait_for(lambda: len(harness.reports) > n, 10)
+        assert harness.reports[-1]['error_code'] == code and words in \
+            harness.reports[-1]['message'], harness.reports[-1]
+    response = harness.call(harness.plan_client)
+    assert not response.success and 'no waypoints' in response.message
+    wrong_frame = PoseArray()
+    wrong_frame.header.frame_id = 'map'
+    harness.waypoint_pub.publish(wrong_frame)
+
+
+def test_invalid_parameter_update_refused(harness):
+    node = harness.nodes[0]
+    from rclpy.parameter import Parameter
+    result = node.set_parameters([Parameter('algorithm', value='simplex')])[0]
+    assert not result.successful and 'one of' in result.reason
+    result = node.set_parameters([Parameter('n_samples', value=50)])[0]
+    assert not result.successful and 'odd' in result.reason
+    result = node.set_parameters([Parameter('d_rel', value=5.0)])[0]
+    assert not result.successful
+    assert node.set_parameters([Parameter('seed', value=3)])[0].successful
+
+
+def test_planner_node_in_a_separate_process(tmp_path):
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str((int(env.get('ROS_DOMAIN_ID', '7')) + 50) % 101 + 1)
+    proc = subprocess.Popen([sys.executable, '-m', 'rpc_planning.ros.planner_node'], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        code = f'''
+import json, sys, time
+sys.path.insert(0, {os.path.dirname(__file__)!r})
+from ros_helpers import Harness, load_scenario, wait_for
+from std_msgs.msg import String
+h = Harness()
+try:
+    s = load_scenario('case1_sphere'); s['request_id'] = 'remote'
+    assert wait_for(lambda: h.request_pub.get_subscription_count() > 0, 30)
+    h.request_pub.publish(String(data=json.dumps(s)))
+    ok = wait_for(lambda: any(r.get('request_id') == 'remote' for r in h.reports), 60)
+    ok = ok and wait_for(lambda: len(h.trajectories) > 0, 20)
+    print('RESULT', ok and h.reports[-1]['status'], len(h.trajectories[0].points) if ok else 0)
+finally:
+    h.close()
+'''
+        out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                             text=True, timeout=180)
+        assert 'RESULT OK' in out.stdout, out.stdout + out.stderr
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
