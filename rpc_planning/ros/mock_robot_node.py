@@ -1,0 +1,295 @@
+"""``mock_robot_node``: a simulated pneumatic RPC (node ``rpc_mock_robot``).
+
+Executes ``joint_trajectory`` with the computed-torque controller on the core simulator and
+publishes ``joint_states``, ``~/tracking_error`` (when a trajectory ends) and ``~/markers``.
+The simulation runs on its own thread, paced to ``time_scale`` times real time.
+"""
+import json
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
+
+from rpc_planning.core import sim
+from rpc_planning.core.obstacles import LINK_GEOMETRY
+from rpc_planning.core.robot import RpcRobot
+from rpc_planning.ros.conversions import BASE_FRAME, duration_to_seconds, ns_to_time, \
+    time_to_ns
+from rpc_planning.ros.planner_node import LATCHED
+
+HOME = [0.0, 0.25, 0.0172, -1.5707963267948966, 0.0]
+
+
+class TrajectoryRejected(ValueError):
+    pass
+
+
+def validate_trajectory(msg, joint_names, now_ns):
+    """Check a JointTrajectory as joint_trajectory_controller does.
+
+    Returns
+    -------
+    (start_ns or None, t (n,), q (n, 5), qd (n, 5), qdd (n, 5), effort (n, 5) or None)
+        ``start_ns`` None means "start now" (header stamp zero).
+    """
+    names = list(msg.joint_names)
+    if sorted(names) != sorted(joint_names) or len(set(names)) != len(names):
+        raise TrajectoryRejected(f'joint names {names} do not match {list(joint_names)}')
+    if not msg.points:
+        raise TrajectoryRejected('trajectory has no points')
+    order = [names.index(n) for n in joint_names]
+    t = np.array([duration_to_seconds(p.time_from_start) for p in msg.points])
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise TrajectoryRejected(f'time_from_start must strictly increase (points {k} and '
+                                 f'{k + 1}: {t[k]:.6f} s, {t[k + 1]:.6f} s)')
+    fields = {}
+    for field in ('positions', 'velocities', 'accelerations', 'effort'):
+        sizes = {len(getattr(p, field)) for p in msg.points}
+        if field == 'positions' and sizes != {len(names)}:
+            raise TrajectoryRejected(f'every point needs {len(names)} positions')
+        if sizes not in ({0}, {len(names)}):
+            raise TrajectoryRejected(f'{field} must be empty or have {len(names)} values in '
+                                     'every point')
+        if sizes == {0}:
+            fields[field] = None
+            continue
+        values = np.array([getattr(p, field) for p in msg.points], dtype=float)[:, order]
+        if not np.all(np.isfinite(values)):
+            raise TrajectoryRejected(f'{field} contain NaN or infinite values')
+        fields[field] = values
+    stamp = time_to_ns(msg.header.stamp)
+    if stamp == 0:
+        start = None
+    else:
+        if stamp < now_ns - 1_000_000:   # 1 ms of slack for transport
+            raise TrajectoryRejected(f'header stamp is {(now_ns - stamp) * 1e-9:.3f} s in the '
+                                     'past; send stamp 0 to start now, or a future time')
+        start = stamp
+    zeros = np.zeros_like(fields['positions'])
+    return (start, t, fields['positions'],
+            zeros if fields['velocities'] is None else fields['velocities'],
+            zeros if fields['accelerations'] is None else fields['accelerations'],
+            fields['effort'])
+
+
+class MockRobotNode(Node):
+    """The ``rpc_mock_robot`` node."""
+
+    def __init__(self, **kwargs):
+        super().__init__('rpc_mock_robot', **kwargs)
+        rate = FloatingPointRange(from_value=1.0, to_value=20000.0)
+        self.declare_parameter('control_rate', 1000.0, ParameterDescriptor(
+            description='controller and plant rate [Hz]', floating_point_range=[rate]))
+        self.declare_parameter('publish_rate', 100.0, ParameterDescriptor(
+            description='joint_states rate [Hz] (sim time)', floating_point_range=[rate]))
+        self.declare_parameter('friction', True, ParameterDescriptor(
+            description='LuGre friction in the plant (and its compensation)'))
+        self.declare_parameter('pressure_dynamics', False, ParameterDescriptor(
+            description='chamber pressure dynamics (valve flows, energy balance)'))
+        self.declare_parameter('initial_configuration', HOME, ParameterDescriptor(
+            description='initial joint positions [theta1, d2, d3, theta4, theta5]'))
+        self.declare_parameter('time_scale', 1.0, ParameterDescriptor(
+            description='sim seconds per wall second (> 1: faster than real time)',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)]))
+        self.declare_parameter('use_sim_clock', False, ParameterDescriptor(
+            description='publish /clock with the simulation time'))
+        self.robot = RpcRobot.from_config()
+        friction = self.get_parameter('friction').value
+        self.sim = sim.Simulator(self.robot, sim.SimConfig(
+            friction=friction, pressure_dynamics=self.get_parameter('pressure_dynamics').value))
+        self.controller = sim.Controller(self.robot, friction_compensation=friction)
+        q0 = np.asarray(self.get_parameter('initial_configuration').value, dtype=float)
+        self.state = self.sim.initial_state(q0)
+        self.hold = q0.copy()
+        self.active = None      # dict: start_s, ref, log
+        self.pending = None
+        self.lock = threading.Lock()
+        self.epoch_ns = self.get_clock().now().nanoseconds   # sim time 0
+        self.states_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self.error_pub = self.create_publisher(String, '~/tracking_error', LATCHED)
+        self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10) \
+            if self.get_parameter('use_sim_clock').value else None
+        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
+                                 LATCHED)
+        self.rejections = []
+        self.running = True
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def sim_now_ns(self):
+        return self.epoch_ns + int(self.state.t * 1e9)
+
+    # ------------------------------------------------------------------ input
+    def _on_trajectory(self, msg):
+        with self.lock:
+            now_ns = self.sim_now_ns()
+            try:
+                start, t, q, qd, qdd, effort = validate_trajectory(msg, self.robot.joint_names,
+                                                                   now_ns)
+            except TrajectoryRejected as exc:
+                self.rejections.append(str(exc))
+                self.get_logger().warning(f'trajectory rejected: {exc}')
+                return
+            start_s = self.state.t if start is None else (start - self.epoch_ns) * 1e-9
+            if t[0] > 0:
+                # Like joint_trajectory_controller: start from where the reference is now.
+                q_now, qd_now, qdd_now, _ = self.reference_now()
+                t = np.r_[0.0, t]
+                q, qd, qdd = np.vstack((q_now, q)), np.vstack((qd_now, qd)), \
+                    np.vstack((qdd_now, qdd))
+                effort = None if effort is None else np.vstack((effort[:1], effort))
+            ref = sim.Reference(t, q, qd, qdd, effort)
+            self.pending = dict(start_s=start_s, ref=ref, stamp=start)
+
+    def reference_now(self):
+        """Reference (q, qd, qdd, effort) at the current sim time: active trajectory or hold."""
+        if self.active is not None:
+            return self.active['ref'].at(self.state.t - self.active['start_s'])
+        zero = np.zeros(5)
+        return self.hold, zero, zero, None
+
+    # ------------------------------------------------------------------ loop
+    def _loop(self):
+        dt = 1.0 / float(self.get_parameter('control_rate').value)
+        publish_every = max(1, int(round(float(self.get_parameter('control_rate').value)
+                                         / float(self.get_parameter('publish_rate').value))))
+        scale = float(self.get_parameter('time_scale').value)
+        wall0 = time.monotonic()
+        k = 0
+        while self.running:
+            with self.lock:
+                self._control_step(dt)
+                k += 1
+                if k % publish_every == 0:
+                    self._publish_state()
+                if k % (publish_every * 5) == 0:
+                    self._publish_markers()
+            ahead = self.state.t / scale - (time.monotonic() - wall0)
+            if ahead > 0.002:
+                time.sleep(ahead)
+
+    def _control_step(self, dt):
+        if self.pending is not None and self.state.t >= self.pending['start_s'] - 1e-12:
+            if self.active is not None:
+                self._finish_trajectory(preempted=True)
+            self.active, self.pending = self.pending, None
+            self.active['log'] = dict(t=[], q=[], q_ref=[])
+        q_ref, qd_ref, qdd_ref, effort = self.reference_now()
+        q_meas = self.sim.measure(self.state)
+        cmd = self.controller.command(q_meas, self.state.qd, q_ref, qd_ref, qdd_ref, effort)
+        if self.active is not None:
+            log = self.active['log']
+            log['t'].append(self.state.t - self.active['start_s'])
+            log['q'].append(self.state.q.copy())
+            log['q_ref'].append(np.asarray(q_ref).copy())
+            if self.state.t - self.active['start_s'] > self.active['ref'].t[-1]:
+                self.hold = self.active['ref'].q[-1].copy()
+                self._finish_trajectory(preempted=False)
+                self.active = None
+        self.last_command = cmd
+        self.state = self.sim.step(self.state, cmd, dt)
+
+    def _finish_trajectory(self, preempted):
+        log = self.active['log']
+        if not log['t']:
+            return
+        errors = sim.tracking_errors(dict(t=np.array(log['t']), q=np.array(log['q']),
+                                          q_ref=np.array(log['q_ref'])))
+        self.hold = np.asarray(log['q_ref'][-1])
+        report = dict(joint_names=list(self.robot.joint_names), preempted=preempted,
+                      samples=len(log['t']), duration_s=float(log['t'][-1]),
+                      start_stamp_ns=self.active.get('stamp'),
+                      max_abs_error=errors['max'], mean_abs_error=errors['mean'],
+                      time_of_max_s=errors['time_of_max'])
+        self.error_pub.publish(String(data=json.dumps(report)))
+
+    def _publish_state(self):
+        stamp = ns_to_time(self.sim_now_ns())
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.header.frame_id = BASE_FRAME
+        msg.name = list(self.robot.joint_names)
+        msg.position = self.state.q.tolist()
+        msg.velocity = self.state.qd.tolist()
+        force = self.state.force if self.state.force is not None else np.zeros(5)
+        msg.effort = (force / self.robot.transmission).tolist()
+        self.states_pub.publish(msg)
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=stamp))
+
+    def _publish_markers(self):
+        rots, poss = self.robot.joint_frames(self.state.q)
+        out = MarkerArray()
+        for i, geom in enumerate(LINK_GEOMETRY):
+            if geom is None:
+                continue
+            kind, dims, offset = geom
+            m = Marker(ns='rpc_links', id=i, action=Marker.ADD)
+            m.header.frame_id = BASE_FRAME
+            m.header.stamp = ns_to_time(self.sim_now_ns())
+            centre = poss[i] + rots[i] @ np.asarray(offset)
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in centre)
+            quat = _matrix_to_quaternion(rots[i])
+            (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+             m.pose.orientation.w) = quat
+            if kind == 'box':
+                m.type = Marker.CUBE
+                m.scale.x, m.scale.y, m.scale.z = dims
+            elif kind == 'sphere':
+                m.type = Marker.SPHERE
+                m.scale.x = m.scale.y = m.scale.z = 2 * dims[0]
+            else:
+                m.type = Marker.CYLINDER
+                m.scale.x = m.scale.y = 2 * dims[0]
+                m.scale.z = dims[1]
+            m.color.r, m.color.g, m.color.b, m.color.a = 0.6, 0.6, 0.7, 1.0
+            out.markers.append(m)
+        self.markers_pub.publish(out)
+
+    def destroy_node(self):
+        self.running = False
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
+        return super().destroy_node()
+
+
+def _matrix_to_quaternion(rot):
+    w = np.sqrt(max(0.0, 1.0 + rot[0, 0] + rot[1, 1] + rot[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1.0 + rot[0, 0] - rot[1, 1] - rot[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1.0 - rot[0, 0] + rot[1, 1] - rot[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1.0 - rot[0, 0] - rot[1, 1] + rot[2, 2])) / 2
+    x = np.copysign(x, rot[2, 1] - rot[1, 2])
+    y = np.copysign(y, rot[0, 2] - rot[2, 0])
+    z = np.copysign(z, rot[1, 0] - rot[0, 1])
+    return float(x), float(y), float(z), float(w)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MockRobotNode()
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

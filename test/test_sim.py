@@ -1,0 +1,133 @@
+"""The pneumatic-robot simulator (rigid body + LuGre + actuators) and its controller."""
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import T5_KEY_POINTS
+from rpc_planning.core import io as rpc_io
+from rpc_planning.core import sim
+from rpc_planning.core.pipeline import plan
+
+Q0 = np.array([0.1, 0.30, 0.15, -1.2, 0.3])
+
+
+def free_run(robot, friction, dt, duration, q0=Q0, qd0=None, command=None):
+    simulator = sim.Simulator(robot, sim.SimConfig(friction=friction, substeps=1))
+    state = simulator.initial_state(q0)
+    state.qd = np.zeros(5) if qd0 is None else np.asarray(qd0, float)
+    for _ in range(int(round(duration / dt))):
+        tau = np.zeros(5) if command is None else command(state)
+        state = simulator.step(state, tau, dt)
+    return state
+
+
+def total_energy(robot, state):
+    return float(robot.kinetic_energy(state.q, state.qd) + robot.potential_energy(state.q))
+
+
+def test_energy_conserved_without_friction_and_torque(robot):
+    qd0 = np.array([0.3, 0.2, -0.2, 0.5, 1.0])
+    start = sim.SimState(0, Q0, qd0, np.zeros(5))
+    e0 = total_energy(robot, start)
+    drift = []
+    for dt in (1e-4, 5e-5):
+        end = free_run(robot, False, dt, 0.15, qd0=qd0)
+        exchanged = abs(robot.potential_energy(end.q) - robot.potential_energy(Q0))
+        drift.append(abs(total_energy(robot, end) - e0) / exchanged)
+    # Semi-implicit Euler: energy error O(h), below 1e-3 of the energy exchanged between
+    # kinetic and potential at h = 50 us, and halving with h.
+    assert drift[1] <= 1e-3
+    assert 1.6 < drift[0] / drift[1] < 2.5
+
+
+def test_gravity_fall_of_joint_2(robot):
+    """Free fall of the vertical axis: d2(t) = d2(0) - g t^2 / 2.
+
+    At the wrist angle where G4 = 0 the coupling h24 = dV/(g dtheta4) vanishes too, so the
+    carriage falls at exactly g while the other joints are held against gravity.
+    """
+    from scipy.optimize import brentq
+    q0 = Q0.copy()
+    q0[4] = 0.0
+    q0[3] = brentq(lambda a: robot.gravity(np.r_[q0[:3], a, 0.0])[3], 1.0, 1.9)
+    assert abs(robot.mass_matrix(q0)[1, 3]) < 1e-12
+
+    def hold_others(state):
+        tau = robot.gravity(state.q)
+        tau[1] = 0.0
+        return tau
+    duration = 0.1
+    end = free_run(robot, False, 1e-4, duration, q0=q0, command=hold_others)
+    g, h = robot.gravity_acceleration, 1e-4
+    # Semi-implicit Euler under constant acceleration gives exactly x0 - g t (t + h) / 2:
+    # the analytic result plus the method's O(h) lag g h t / 2 = 49 um here.
+    assert end.q[1] == pytest.approx(q0[1] - 0.5 * g * duration * (duration + h), abs=1e-7)
+    assert abs(end.q[1] - (q0[1] - 0.5 * g * duration ** 2)) <= 0.51 * g * h * duration
+    assert end.qd[1] == pytest.approx(-g * duration, rel=1e-3)
+
+
+def test_step_halving_shows_first_order_convergence(robot):
+    qd0 = np.array([0.3, 0.2, -0.2, 0.5, 1.0])
+    ref = free_run(robot, True, 1e-3 / 128, 0.2, qd0=qd0)
+    errors = [np.abs(free_run(robot, True, dt, 0.2, qd0=qd0).q - ref.q).max()
+              for dt in (5e-4, 2.5e-4, 1.25e-4)]
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    # First order (symplectic Euler with the exact bristle step): the error ratio tends to 2;
+    # measured 1.52 then 2.06 (the coarsest step is not yet asymptotic).
+    assert 1.3 < ratios[0] < 2.6 and 1.7 < ratios[1] < 2.4, (errors, ratios)
+
+
+def test_lugre_steady_state_force_at_constant_velocity(robot):
+    simulator = sim.Simulator(robot)
+    lugre = robot.lugre
+    for v in (-0.05, 0.004, 0.2):
+        velocity = np.full(5, v)
+        z = np.zeros(5)
+        # The exact bristle step is stable for any step: 50 ms steps (a*h up to 440) over 100 s.
+        for _ in range(2000):
+            z, z_dot = simulator.friction_z_step(z, velocity, 0.05)
+        force = lugre.sigma0 * z + lugre.sigma1 * z_dot + lugre.sigma2 * velocity
+        np.testing.assert_allclose(force, lugre.steady_state_force(velocity), rtol=1e-9)
+
+
+@pytest.mark.parametrize('level, fraction, moves', [('f_coulomb', 0.8, False),
+                                                     ('f_static', 1.3, True)])
+def test_stick_below_breakaway(robot, level, fraction, moves):
+    # Joint 3 (horizontal, no gravity). Below Fc the LuGre bristles only deflect (pre-sliding,
+    # ~F / sigma0 = 1.3 mm); between Fc and Fs LuGre creeps slowly, as it should; 1.3 Fs
+    # breaks away.
+    push = np.zeros(5)
+    push[2] = fraction * getattr(robot.lugre, level)[2] / robot.transmission[2]
+    q0 = np.array([0.0, 0.2, 0.15, -np.pi / 2, 0.0])
+
+    def command(state):
+        return robot.gravity(state.q) + push
+    simulator = sim.Simulator(robot, sim.SimConfig(friction=True))
+    state = simulator.initial_state(q0)
+    for _ in range(1000):
+        state = simulator.step(state, command(state), 1e-3)
+    moved = abs(state.q[2] - q0[2])
+    if moves:
+        assert moved > 0.01
+    else:
+        # LuGre drifts slowly under a constant sub-breakaway force (Dupont et al. 2002).
+        assert moved < 0.005 and abs(state.qd[2]) < 5e-3
+
+
+def test_closed_loop_t5_tracking_beats_real_robot(robot):
+    with open(rpc_io.scenario_path('t5'), encoding='utf-8') as stream:
+        request = yaml.safe_load(stream)
+    result = plan(request, robot)
+    traj = result.trajectory
+    ref = sim.Reference(np.array(traj['t']), np.array(traj['positions']),
+                        np.array(traj['velocities']), np.array(traj['accelerations']))
+    simulator = sim.Simulator(robot, sim.SimConfig(friction=True))
+    log = sim.run(simulator, sim.Controller(robot), ref, duration=float(ref.t[-1]) + 0.3)
+    errors = sim.tracking_errors(log)
+    thesis_max = [0.0478, 0.0146, 0.0214, 0.1101, 0.0524]     # Table 6.17, T5 real robot
+    thesis_mean = [0.0136, 0.0043, 0.0040, 0.0228, 0.0278]    # Table 6.18
+    assert np.all(np.array(errors['max']) <= thesis_max)
+    assert np.all(np.array(errors['mean']) <= thesis_mean)
+    np.testing.assert_allclose(log['q'][-1], T5_KEY_POINTS[-1], atol=0.05)
