@@ -6,16 +6,15 @@ import time
 import numpy as np
 import rclpy
 import yaml
-from geometry_msgs.msg import Pose, PoseArray
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
-from visualization_msgs.msg import Marker, MarkerArray
 
 from rpc_planning.core import io as rpc_io
-from rpc_planning.ros.conversions import duration_to_seconds
+from rpc_planning.ros.conversions import duration_to_seconds, obstacles_to_markers, \
+    points_to_pose_array
 from rpc_planning.ros.planner_node import LATCHED
 
 
@@ -75,35 +74,11 @@ def load_scenario(name):
 
 
 def obstacle_markers(obstacles, ns='scene'):
-    msg = MarkerArray()
-    for i, obs in enumerate(obstacles):
-        m = Marker(ns=ns, id=i, action=Marker.ADD)
-        m.header.frame_id = 'rpc_base'
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = obs['position']
-        m.pose.orientation.w = 1.0
-        if obs['type'] == 'cube':
-            m.type = Marker.CUBE
-            m.scale.x = m.scale.y = m.scale.z = obs['edge']
-        elif obs['type'] == 'sphere':
-            m.type = Marker.SPHERE
-            m.scale.x = m.scale.y = m.scale.z = 2 * obs['radius']
-        else:
-            m.type = Marker.CYLINDER
-            m.scale.x = m.scale.y = 2 * obs['radius']
-            m.scale.z = obs['height']
-        msg.markers.append(m)
-    return msg
+    return obstacles_to_markers(obstacles, ns)
 
 
 def pose_array(points):
-    msg = PoseArray()
-    msg.header.frame_id = 'rpc_base'
-    for p in points:
-        pose = Pose()
-        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
-        pose.orientation.w = 0.0   # zero quaternion: default tool orientation
-        msg.poses.append(pose)
-    return msg
+    return points_to_pose_array(points)
 
 
 def check_like_jtc(msg, robot):

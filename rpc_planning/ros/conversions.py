@@ -239,3 +239,42 @@ def planning_markers(obstacles, regions, path_points, tool_trace, stamp):
         trace.color = _color(0.1, 0.8, 0.2)
         out.markers.append(trace)
     return out
+
+
+def obstacles_to_markers(obstacles, ns='scene'):
+    """Request-format obstacle dicts -> the MarkerArray the planner subscribes to."""
+    msg = MarkerArray()
+    for i, obs in enumerate(obstacles):
+        m = Marker(ns=ns, id=i, action=Marker.ADD)
+        m.header.frame_id = BASE_FRAME
+        m.pose.position = Point(x=float(obs['position'][0]), y=float(obs['position'][1]),
+                                z=float(obs['position'][2]))
+        m.pose.orientation.w = 1.0
+        if obs['type'] == 'cube':
+            m.type = Marker.CUBE
+            m.scale.x = m.scale.y = m.scale.z = float(obs['edge'])
+        elif obs['type'] == 'box':
+            m.type = Marker.CUBE
+            m.scale.x, m.scale.y, m.scale.z = (float(v) for v in obs['size'])
+        elif obs['type'] == 'sphere':
+            m.type = Marker.SPHERE
+            m.scale.x = m.scale.y = m.scale.z = 2 * float(obs['radius'])
+        else:
+            m.type = Marker.CYLINDER
+            m.scale.x = m.scale.y = 2 * float(obs['radius'])
+            m.scale.z = float(obs['height'])
+        msg.markers.append(m)
+    return msg
+
+
+def points_to_pose_array(points):
+    """Tool-tip points -> PoseArray with zero quaternions (default tool orientation)."""
+    from geometry_msgs.msg import PoseArray
+    msg = PoseArray()
+    msg.header.frame_id = BASE_FRAME
+    for p in points:
+        pose = Pose()
+        pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+        pose.orientation.w = 0.0
+        msg.poses.append(pose)
+    return msg
