@@ -10,6 +10,8 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from geometry_msgs.msg import PoseArray
+from visualization_msgs.msg import MarkerArray
 from trajectory_msgs.msg import JointTrajectory
 
 from rpc_planning.core import io as rpc_io

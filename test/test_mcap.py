@@ -1,0 +1,186 @@
+"""MCAP recording: schemas, round trip through mcap-ros2-support, SIGKILL durability, replay."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from std_msgs.msg import String
+from rclpy.serialization import serialize_message
+
+from ros_helpers import Harness, wait_for
+from rpc_planning.core import mcap_io
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.mark.parametrize('type_name', sorted(set(mcap_io.DEFAULT_TOPICS.values())))
+def test_shipped_schemas_equal_installed_definitions(type_name):
+    assert mcap_io.shipped_schema(type_name) == mcap_io.ros2msg_schema(type_name)
+
+
+def test_schema_layout_is_rosbag2s():
+    text = mcap_io.shipped_schema('trajectory_msgs/msg/JointTrajectory')
+    blocks = text.split('\n' + '=' * 80 + '\n')
+    assert blocks[0] == mcap_io.installed_msg_text('trajectory_msgs/msg/JointTrajectory')
+    names = [b.split('\n', 1)[0] for b in blocks[1:]]
+    # Depth first, each once, sorted at each level, names as the fields spell them.
+    assert names == ['MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time',
+                     'MSG: trajectory_msgs/JointTrajectoryPoint',
+                     'MSG: builtin_interfaces/Duration']
+
+
+def test_writer_round_trip_in_memory(tmp_path):
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    msg = JointTrajectory(joint_names=['a', 'b'])
+    msg.points = [JointTrajectoryPoint(positions=[1.0, 2.0])]
+    with mcap_io.BagWriter(str(tmp_path / 'bag')) as writer:
+        writer.add_topic('/joint_trajectory', 'trajectory_msgs/msg/JointTrajectory')
+        writer.write('/joint_trajectory', serialize_message(msg), 123)
+        writer.finish()    # idempotent
+    decoded, finished = mcap_io.decode_messages(str(tmp_path / 'bag'))
+    assert finished and decoded[0][1] == 123
+    assert list(decoded[0][2].joint_names) == ['a', 'b']
+    assert list(decoded[0][2].points[0].positions) == [1.0, 2.0]
+    import yaml
+    meta = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())
+    info = meta['rosbag2_bagfile_information']
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['message_count'] == 1
+    from mcap.reader import make_reader
+    with open(writer.path, 'rb') as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    assert header.profile == 'ros2'
+    schema = next(iter(summary.schemas.values()))
+    assert schema.encoding == 'ros2msg' and schema.name == 'trajectory_msgs/msg/JointTrajectory'
+    channel = next(iter(summary.channels.values()))
+    assert channel.message_encoding == 'cdr' and 'offered_qos_profiles' in channel.metadata
+    assert summary.statistics.message_count == 1 and summary.chunk_indexes
+
+
+def test_recorded_loop_decodes_field_by_field(tmp_path):
+    from rpc_planning.ros.planner_node import PlannerNode
+    from rpc_planning.ros.recorder_node import RecorderNode
+    bag = str(tmp_path / 'loop')
+    h = Harness(lambda ctx: PlannerNode(context=ctx),
+                lambda ctx: RecorderNode(output=bag, context=ctx))
+    try:
+        time.sleep(1.0)
+        from rpc_planning.core import io as rpc_io
+        import yaml
+        with open(rpc_io.scenario_path('case3_sphere'), encoding='utf-8') as stream:
+            request = yaml.safe_load(stream)
+        request['request_id'] = 'rec'
+        h.request_pub.publish(String(data=json.dumps(request)))
+        assert wait_for(lambda: h.trajectories and any(r.get('request_id') == 'rec'
+                                                       for r in h.reports), 60)
+        time.sleep(1.0)
+    finally:
+        h.close()
+    decoded, finished = mcap_io.decode_messages(bag)
+    assert finished
+    by_topic = {}
+    for topic, _, msg in decoded:
+        by_topic.setdefault(topic, []).append(msg)
+    sent = h.trajectories[-1]
+    got = by_topic['/joint_trajectory'][-1]
+    assert list(got.joint_names) == list(sent.joint_names)
+    assert len(got.points) == len(sent.points)
+    for a, b in zip(got.points, sent.points):
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.velocities, b.velocities)
+        np.testing.assert_array_equal(a.accelerations, b.accelerations)
+        np.testing.assert_array_equal(a.effort, b.effort)
+        assert (a.time_from_start.sec, a.time_from_start.nanosec) == \
+            (b.time_from_start.sec, b.time_from_start.nanosec)
+    assert json.loads(by_topic['/plan_request'][0].data)['request_id'] == 'rec'
+    reports = [json.loads(m.data) for m in by_topic['/rpc_planner/report']]
+    assert reports == [r for r in h.reports if r in reports] and reports
+    assert len(by_topic['/rpc_planner/path'][-1].poses) >= 2
+
+
+RECORDER_SCRIPT = r'''
+import json, sys, time
+sys.path.insert(0, {test_dir!r})
+import rclpy
+from std_msgs.msg import String
+from rpc_planning.ros.recorder_node import RecorderNode
+rclpy.init()
+node = RecorderNode(output={bag!r})
+pub = node.create_publisher(String, '/plan_request', 10)
+from rclpy.executors import SingleThreadedExecutor
+ex = SingleThreadedExecutor(); ex.add_node(node)
+time.sleep(0.5)
+k = 0
+while True:
+    pub.publish(String(data=json.dumps(dict(k=k, t=time.time()))))
+    ex.spin_once(timeout_sec=0.01)
+    print(k, time.time(), flush=True)
+    k += 1
+'''
+
+
+def test_sigkill_leaves_readable_file(tmp_path):
+    bag = str(tmp_path / 'killed')
+    code = RECORDER_SCRIPT.format(test_dir=os.path.dirname(__file__), bag=bag)
+    proc = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True,
+                            env=dict(os.environ, ROS_DOMAIN_ID=str(
+                                (int(os.environ.get('ROS_DOMAIN_ID', '3')) + 30) % 101 + 1)))
+    sent = []
+    start = time.monotonic()
+    while time.monotonic() - start < 4.0:
+        line = proc.stdout.readline()
+        if line:
+            k, t = line.split()
+            sent.append((int(k), float(t)))
+    killed_at = time.time()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    decoded, finished = mcap_io.decode_messages(bag)
+    assert not finished                      # the reader says the file was not finished
+    got = [json.loads(m.data)['k'] for topic, _, m in decoded if topic == '/plan_request']
+    assert got == list(range(len(got)))      # no gaps, in order
+    # Everything published more than one flush period (1 s) + margin before the kill is there.
+    old = [k for k, t in sent if t < killed_at - 1.6]
+    assert old and set(old) <= set(got)
+    out = subprocess.run([sys.executable, '-m', 'rpc_planning.cli.report', bag, '--out',
+                          str(tmp_path / 'report')], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and 'not finished' in out.stderr
+    # A restarted recorder writes a new bag and leaves the old one untouched.
+    size = os.path.getsize(mcap_io.bag_file(bag))
+    with pytest.raises(FileExistsError):
+        mcap_io.BagWriter(bag)
+    with mcap_io.BagWriter(str(tmp_path / 'killed_2')):
+        pass
+    assert os.path.getsize(mcap_io.bag_file(bag)) == size
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_replay_timing(tmp_path, rate):
+    from rpc_planning.cli.replay import replay
+    bag = str(tmp_path / f'replay_{rate}')
+    gaps = [0.05, 0.2, 0.1, 0.3, 0.15]
+    with mcap_io.BagWriter(bag) as writer:
+        writer.add_topic('/plan_request', 'std_msgs/msg/String')
+        t = 1_000_000_000
+        for k, gap in enumerate([0.0] + gaps):
+            t += int(gap * 1e9)
+            writer.write('/plan_request', serialize_message(String(data=str(k))), t)
+    h = Harness()
+    got = []
+    h.client.create_subscription(String, '/plan_request',
+                                 lambda m: got.append((m.data, time.monotonic())), 10)
+    try:
+        time.sleep(0.5)
+        replay(h.client, bag, rate=rate)
+        assert wait_for(lambda: len(got) == len(gaps) + 1, 10)
+    finally:
+        h.close()
+    assert [g[0] for g in got] == [str(k) for k in range(len(gaps) + 1)]
+    measured = np.diff([g[1] for g in got])
+    np.testing.assert_allclose(measured, np.array(gaps) / rate, atol=0.010)
