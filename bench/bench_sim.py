@@ -1,0 +1,33 @@
+"""Simulator real-time factor at 1 kHz (issue 6), friction and pressure dynamics on/off.
+
+Run: .venv/bin/python bench/bench_sim.py
+"""
+import time
+
+import numpy as np
+
+from rpc_planning.core import sim
+from rpc_planning.core.robot import RpcRobot
+
+
+def main():
+    robot = RpcRobot.from_config()
+    q0 = np.array([0.0, 0.25, 0.1, -np.pi / 2, 0.0])
+    t = np.linspace(0, 2.0, 201)
+    q = q0 + 0.1 * np.sin(np.pi * t)[:, None] * np.array([1, 0.3, 0.3, 1, 1])
+    qd = np.gradient(q, t, axis=0)
+    ref = sim.Reference(t, q, qd, np.gradient(qd, t, axis=0))
+    print('| friction | pressure dynamics | substeps | real-time factor at 1 kHz |')
+    print('|---|---|---|---|')
+    for friction, pressure in ((False, False), (True, False), (True, True)):
+        simulator = sim.Simulator(robot, sim.SimConfig(friction=friction,
+                                                       pressure_dynamics=pressure))
+        controller = sim.Controller(robot, friction_compensation=friction)
+        start = time.perf_counter()
+        sim.run(simulator, controller, ref, dt=1e-3)
+        rtf = 2.0 / (time.perf_counter() - start)
+        print(f'| {friction} | {pressure} | {simulator.config.substeps} | {rtf:.2f}x |')
+
+
+if __name__ == '__main__':
+    main()
