@@ -64,7 +64,6 @@ setup(
     maintainer_email='rpc-planning@example.com',
     description='Online collision-free trajectory planning for the RPC pneumatic robot.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'rpc-plan = rpc_planning.cli.plan:main',
