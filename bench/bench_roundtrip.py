@@ -23,6 +23,8 @@ def main(repeats=5):
     node = h.nodes[0]
     from rclpy.parameter import Parameter
     node.set_parameters([Parameter('replan_on_change', value=False)])
+    if len(sys.argv) > 1:
+        node.set_parameters([Parameter('algorithm', value=sys.argv[1])])
     print('| scene | median [ms] | p95 [ms] |')
     print('|---|---|---|')
     try:

@@ -64,11 +64,15 @@ def test_writer_round_trip_in_memory(tmp_path):
 
 
 def test_recorded_loop_decodes_field_by_field(tmp_path):
+    from sensor_msgs.msg import JointState
+    from rpc_planning.ros.mock_robot_node import MockRobotNode
     from rpc_planning.ros.planner_node import PlannerNode
     from rpc_planning.ros.recorder_node import RecorderNode
     bag = str(tmp_path / 'loop')
-    h = Harness(lambda ctx: PlannerNode(context=ctx),
+    h = Harness(lambda ctx: PlannerNode(context=ctx), lambda ctx: MockRobotNode(context=ctx),
                 lambda ctx: RecorderNode(output=bag, context=ctx))
+    states = []
+    h.client.create_subscription(JointState, '/joint_states', states.append, 100)
     try:
         time.sleep(1.0)
         from rpc_planning.core import io as rpc_io
@@ -102,6 +106,32 @@ def test_recorded_loop_decodes_field_by_field(tmp_path):
     reports = [json.loads(m.data) for m in by_topic['/rpc_planner/report']]
     assert reports == [r for r in h.reports if r in reports] and reports
     assert len(by_topic['/rpc_planner/path'][-1].poses) >= 2
+    # The mock robot's joint_states, matched by stamp with what the client received.
+    sent_states = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in states}
+    matched = 0
+    for m in by_topic['/joint_states']:
+        key = (m.header.stamp.sec, m.header.stamp.nanosec)
+        if key in sent_states:
+            ref = sent_states[key]
+            assert list(m.name) == list(ref.name)
+            np.testing.assert_array_equal(m.position, ref.position)
+            np.testing.assert_array_equal(m.velocity, ref.velocity)
+            np.testing.assert_array_equal(m.effort, ref.effort)
+            matched += 1
+    assert matched > 50
+
+
+def test_sigterm_finishes_the_file(tmp_path):
+    bag = str(tmp_path / 'terminated')
+    env = dict(os.environ, ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '3')) + 40)
+                                              % 101 + 1))
+    proc = subprocess.Popen([sys.executable, '-m', 'rpc_planning.ros.recorder_node',
+                             '--ros-args', '-p', f'output:={bag}'], env=env)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=20) == 0
+    _, finished = mcap_io.decode_messages(bag)
+    assert finished and os.path.exists(os.path.join(bag, 'metadata.yaml'))
 
 
 RECORDER_SCRIPT = r'''

@@ -27,8 +27,10 @@ def replay(node, bag, rate=1.0, topics=None, clock=False, qos_depth=100):
     for topic, _, log_ns, data in messages:
         due = t0_wall + (log_ns - t0_log) * 1e-9 / rate
         delay = due - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+        if delay > 0.003:
+            time.sleep(delay - 0.003)   # sleep may overshoot; spin the last 3 ms
+        while time.monotonic() < due:
+            pass
         if clock_pub is not None:
             clock_pub.publish(Clock(clock=_time(log_ns)))
         publishers[topic].publish(data)

@@ -148,8 +148,11 @@ def plan_path(robot, start, goal, obstacles, algorithm='pso', radius=0.10, d_rel
         for attempt in range(4):
             problem = StepProblem(robot, points[-1], goal, radius, regions,
                                   d_rel + 0.05 * attempt, tool_angles)
+            # The 2-variable step problem is near-unimodal: the global-best swarm converges
+            # (tol.cov) in far fewer iterations than the ring used for the trajectories.
             settings = optim.Settings(population=population, iterations=iterations,
-                                      should_stop=should_stop)
+                                      should_stop=should_stop,
+                                      extra=dict(topology='global'))
             result = optim.get(algorithm)(problem, bounds, rng, settings)
             evaluations += result.evaluations
             if not result.feasible:
