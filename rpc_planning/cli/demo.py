@@ -111,8 +111,10 @@ def run_demo(scenario='case1_cube', out='out', then_t5=True, log=print):
             log('[demo] planning T5 (Table 6.16) through plan_request ...')
             request_pub.publish(String(data=json.dumps(t5)))
             _wait(lambda: len(errors) > n, 120)
-            summary['plans'] += [{k: r.get(k) for k in ('request_id', 'status', 'message',
-                                                         'timing', 'objective')}
+            summary['plans'] += [dict({k: r.get(k) for k in ('request_id', 'status', 'message',
+                                                              'timing', 'objective')},
+                                      motion_time_s=(r.get('trajectory') or {}).get(
+                                          'motion_time_s'))
                                  for r in reports if r.get('request_id') in ('T5',)]
         summary['tracking'] = errors
         summary['peaks'] = [r.get('peaks') for r in reports if r.get('status') == 'OK']
@@ -136,7 +138,8 @@ def print_summary(summary):
     for plan in summary['plans']:
         timing = plan.get('timing') or {}
         print(f"plan {plan.get('request_id') or summary['scenario']}: {plan['status']} - "
-              f"{plan['message']}; planning {timing.get('total_s', 0):.2f} s")
+              f"{plan['message']}; planning {timing.get('total_s', 0):.2f} s, motion "
+              f"{plan.get('motion_time_s') or 0:.3f} s")
     if summary.get('peaks') and summary.get('limits'):
         for peaks in summary['peaks'][-1:]:
             for key in ('velocity', 'acceleration', 'jerk', 'torque'):
