@@ -30,6 +30,7 @@
   <exec_depend>python3-jsonschema</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- python-fcl, mcap and mcap-ros2-support have no rosdep keys on Jazzy: pip installs them
        (see setup.py install_requires). -->
 

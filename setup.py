@@ -35,6 +35,7 @@ setup(
         'mcap>=1.1',
         'zstandard>=0.22',
         'matplotlib>=3.7',
+        'numba>=0.60',  # compiles the closed-form dynamics and the simulator's plant step
     ],
     extras_require={
         # Pinned so that every fresh clone (and CI) gets the same ROS 2 Jazzy wheels.
@@ -57,6 +58,7 @@ setup(
             'pytest==9.2.0',
             'pin==4.1.0',  # Pinocchio: independent oracle for the rigid-body dynamics (tests)
             'hypothesis==6.170.29',
+            'numba==0.68.1',
         ],
     },
     zip_safe=True,

@@ -43,12 +43,16 @@ def main():
 
     def ours_two_threads():  # NumPy releases the GIL inside ufuncs
         halves = np.array_split(np.arange(args.n), 2)
-        list(pool.map(lambda idx: robot.inverse_dynamics(q[idx], qd[idx], qdd[idx]), halves))
+        list(pool.map(lambda idx: robot.inverse_dynamics(q[idx], qd[idx], qdd[idx],
+                                                         backend='numpy'), halves))
 
+    robot.inverse_dynamics(q[:10], qd[:10], qdd[:10])   # JIT outside the timing
     rows = [
-        ('ours, closed form (1 thread)', best_of(lambda: robot.inverse_dynamics(q, qd, qdd),
-                                                 args.repeat)),
-        ('ours, closed form (2 threads)', best_of(ours_two_threads, args.repeat)),
+        ('ours, Numba closed-form kernel', best_of(lambda: robot.inverse_dynamics(q, qd, qdd),
+                                                   args.repeat)),
+        ('ours, NumPy closed form (1 thread)', best_of(
+            lambda: robot.inverse_dynamics(q, qd, qdd, backend='numpy'), args.repeat)),
+        ('ours, NumPy closed form (2 threads)', best_of(ours_two_threads, args.repeat)),
         ('ours, generic batched RNEA', best_of(lambda: robot.rnea(q, qd, qdd), args.repeat)),
         ('Pinocchio rnea, Python loop', best_of(pin_loop, args.repeat)),
     ]

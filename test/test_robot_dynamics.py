@@ -40,8 +40,9 @@ def test_gravity_is_gradient_of_potential(robot, rng):
 def test_closed_form_equals_generic_recursion(robot, rng):
     q = random_configurations(robot, rng, 3000)
     qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
-    np.testing.assert_allclose(robot.inverse_dynamics(q, qd, qdd), robot.rnea(q, qd, qdd),
-                               rtol=1e-12, atol=1e-11)
+    for backend in ('auto', 'numpy'):    # the Numba kernel and the NumPy closed form
+        np.testing.assert_allclose(robot.inverse_dynamics(q, qd, qdd, backend=backend),
+                                   robot.rnea(q, qd, qdd), rtol=1e-12, atol=1e-11)
 
 
 def test_dynamics_agree_with_pinocchio(robot, rng):

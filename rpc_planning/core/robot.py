@@ -23,6 +23,27 @@ _REVOLUTE = np.array([True, False, False, True, True])
 _UNITS = ('rad', 'm', 'm', 'rad', 'rad')
 
 
+_KERNEL = []
+
+
+def _numba_kernel():
+    """The Numba-compiled closed form (core/_dynamics_kernel.py), or None without Numba.
+
+    Numba is the one compiled piece: the straight-line closed form costs ~30 ns per state
+    compiled against ~200-300 ns as ~200 NumPy array operations (docs/benchmarks.md).
+    Set RPC_PLANNING_NO_NUMBA=1 to use the NumPy path.
+    """
+    if not _KERNEL:
+        kernel = None
+        if not os.environ.get('RPC_PLANNING_NO_NUMBA'):
+            try:
+                from rpc_planning.core._dynamics_kernel import rnea_kernel as kernel
+            except ImportError:
+                kernel = None
+        _KERNEL.append(kernel)
+    return _KERNEL[0]
+
+
 def package_share_dir():
     """Directory holding ``config/`` and ``msg_schemas/`` (source tree or installed share)."""
     here = os.path.dirname(os.path.abspath(__file__))
@@ -491,7 +512,7 @@ class RpcRobot:
             child_force, child_moment, child_frame = force, moment, frames[i]
         return np.stack(tau[::-1], -1)
 
-    def inverse_dynamics(self, q, qd, qdd, gravity=True, chunk=8192):
+    def inverse_dynamics(self, q, qd, qdd, gravity=True, chunk=8192, backend='auto'):
         """Joint torques/forces tau = H qdd + C qd + G (Eq. 4.32, no friction).
 
         Uses the generated closed form (tools/generate_dynamics.py), processed in chunks of
@@ -502,6 +523,8 @@ class RpcRobot:
         q, qd, qdd : array_like, shape (..., 5)
         gravity : bool
             Include G(q).
+        backend : {'auto', 'numba', 'numpy'}
+            'auto' uses the Numba kernel when Numba is installed.
 
         Returns
         -------
@@ -511,10 +534,16 @@ class RpcRobot:
             return self.rnea(q, qd, qdd, gravity=gravity)
         q, qd, qdd = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (q, qd, qdd)))
         shape = q.shape
+        g_acc = self.gravity_acceleration if gravity else 0.0
+        kernel = _numba_kernel() if backend != 'numpy' else None
+        if kernel is not None:
+            rows = [np.ascontiguousarray(x.reshape(-1, 5)) for x in (q, qd, qdd)]
+            out = np.empty_like(rows[0])
+            kernel(rows[0], rows[1], rows[2], self._params, self.d1, self.d4, g_acc, out)
+            return out.reshape(shape)
         cols = [np.ascontiguousarray(x.reshape(-1, 5).T) for x in (q, qd, qdd)]
         n_states = cols[0].shape[1]
         out = np.empty((5, n_states))
-        g_acc = self.gravity_acceleration if gravity else 0.0
         for start in range(0, n_states, chunk):
             part = slice(start, start + chunk)
             out[:, part] = _dynamics_generated.rnea_closed(
