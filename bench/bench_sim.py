@@ -17,6 +17,8 @@ def main():
     q = q0 + 0.1 * np.sin(np.pi * t)[:, None] * np.array([1, 0.3, 0.3, 1, 1])
     qd = np.gradient(q, t, axis=0)
     ref = sim.Reference(t, q, qd, np.gradient(qd, t, axis=0))
+    warm = sim.Simulator(robot, sim.SimConfig(pressure_dynamics=True))   # JIT outside timing
+    sim.run(warm, sim.Controller(robot), ref, dt=1e-3, duration=0.01)
     print('| friction | pressure dynamics | substeps | real-time factor at 1 kHz |')
     print('|---|---|---|---|')
     for friction, pressure in ((False, False), (True, False), (True, True)):

@@ -17,9 +17,12 @@ Plant (per control period, ``substeps`` sub-steps of length h):
 * mechanics by a semi-implicit (symplectic) Euler step on (q, qd), second order overall with
   the friction split; halving h shows the expected convergence (test_sim.py).
 """
+import bisect
 import dataclasses
 
 import numpy as np
+
+from rpc_planning.core import _sim_kernel as kernel
 
 # Pneumatic constants (assumed; docs/simulator.md): air, 20 degC.
 GAS_R = 287.0          # J/(kg K)
@@ -29,6 +32,7 @@ VALVE_AREA = 1.2e-5    # m^2, maximum orifice area of a 1/8" proportional valve 
 DEAD_VOLUME = 5.0e-6   # m^3, per chamber (assumed)
 DISCHARGE = 0.8        # discharge coefficient C_d (assumed)
 CRITICAL = 0.528       # critical pressure ratio of air
+VALVE_GAIN = 8.0       # proportional valve force-loop gain (assumed)
 
 
 @dataclasses.dataclass
@@ -62,15 +66,6 @@ class SimConfig:
     seed: int = 0
 
 
-def _orifice_flow(p_up, p_down, area):
-    """Mass flow through an orifice (kg/s), choked or subsonic (ISO 6358 form)."""
-    ratio = np.clip(p_down / p_up, 0.0, 1.0)
-    subsonic = np.sqrt(np.clip(1 - ((ratio - CRITICAL) / (1 - CRITICAL)) ** 2, 0, None))
-    psi = np.where(ratio <= CRITICAL, 1.0, subsonic)
-    return DISCHARGE * area * p_up * np.sqrt(GAMMA / (GAS_R * GAS_T)) * \
-        (2 / (GAMMA + 1)) ** ((GAMMA + 1) / (2 * (GAMMA - 1))) * psi
-
-
 class Simulator:
     """The plant. ``robot`` is an :class:`RpcRobot`."""
 
@@ -95,57 +90,26 @@ class Simulator:
             state.force = force
         return state
 
-    def mass_and_bias(self, q, qd):
-        """H(q) and C(q, qd) qd + G(q) from one closed-form inverse-dynamics call (7 rows)."""
-        rows_q = np.broadcast_to(q, (7, 5))
-        rows_qd = np.zeros((7, 5))
-        rows_qd[5] = qd
-        rows_qdd = np.zeros((7, 5))
-        rows_qdd[:5] = np.eye(5)
-        tau = self.robot.inverse_dynamics(rows_q, rows_qd, rows_qdd)
-        gravity = tau[6]
-        return (tau[:5] - gravity).T, tau[5]
+    def plant_args(self, pressure=None):
+        """Constant arguments of ``_sim_kernel.plant_step`` (after dt), as a tuple."""
+        r, cfg, lugre = self.robot, self.config, self.robot.lugre
+        pressure = cfg.pressure_dynamics if pressure is None else pressure
+        lower, upper = r.joint_limits
+        return (int(cfg.substeps), bool(cfg.friction), bool(pressure), lower, upper,
+                r.transmission, lugre.sigma0, lugre.sigma1, lugre.sigma2, lugre.v_stribeck,
+                lugre.f_coulomb, lugre.f_static, r.actuator_area, self.y_min, self.stroke,
+                r.p_supply, r.p_atm, VALVE_AREA, DEAD_VOLUME, DISCHARGE, VALVE_GAIN,
+                self.force_limit, r._params, r.d1, r.d4, r.gravity_acceleration)
 
-    # ------------------------------------------------------------------ plant pieces
     def friction_z_step(self, z, v, h):
-        """Exact bristle update for frozen actuator velocity v over h (Eq. 4.14)."""
+        """Exact bristle update (the plant's own kernel) for frozen actuator velocities v."""
         lugre = self.robot.lugre
-        a = np.abs(v) * lugre.sigma0 / lugre.g(v)
-        decay = np.exp(-a * h)
-        with np.errstate(divide='ignore', invalid='ignore'):
-            z_ss = np.where(a > 0, v / np.where(a > 0, a, 1.0), z)
-        z_new = np.where(a > 0, z_ss + (z - z_ss) * decay, z)
-        z_dot = (z_new - z) / h
+        z_new, z_dot = np.empty(5), np.empty(5)
+        for i in range(5):
+            z_new[i], z_dot[i] = kernel.bristle_step(
+                float(z[i]), float(v[i]), h, lugre.sigma0[i], lugre.f_coulomb[i],
+                lugre.f_static[i], lugre.v_stribeck[i])
         return z_new, z_dot
-
-    def pressure_step(self, state, command_force, v, h):
-        """Chamber pressure dynamics: valve flows and the adiabatic energy balance.
-
-        The valve spool u in [-1, 1] comes from a proportional force loop (the controller's
-        pneumatic stage), u = (F_cmd - F) / F_max * K_valve; chamber a fills from the supply
-        for u > 0 and exhausts for u < 0, chamber b the opposite.
-        """
-        r = self.robot
-        area = r.actuator_area
-        y = state.q / r.transmission - self.y_min
-        vol_a = DEAD_VOLUME + area * y
-        vol_b = DEAD_VOLUME + area * (self.stroke - y)
-        force = area * (state.p_a - state.p_b)
-        u = np.clip(8.0 * (command_force - force) / self.force_limit, -1.0, 1.0)
-        orifice = np.abs(u) * VALVE_AREA
-        supply, atm = r.p_supply, r.p_atm
-        fill_a = _orifice_flow(supply, state.p_a, orifice)
-        vent_a = _orifice_flow(state.p_a, atm, orifice)
-        fill_b = _orifice_flow(supply, state.p_b, orifice)
-        vent_b = _orifice_flow(state.p_b, atm, orifice)
-        m_a = np.where(u > 0, fill_a, -vent_a)
-        m_b = np.where(u > 0, -vent_b, fill_b)
-        # Richer & Hurmuzlu: dp/dt = gamma R T m / V - gamma p A dy/dt / V (per chamber)
-        dpa = GAMMA * (GAS_R * GAS_T * m_a - state.p_a * area * v) / vol_a
-        dpb = GAMMA * (GAS_R * GAS_T * m_b + state.p_b * area * v) / vol_b
-        state.p_a = np.clip(state.p_a + h * dpa, atm, supply)
-        state.p_b = np.clip(state.p_b + h * dpb, atm, supply)
-        return area * (state.p_a - state.p_b)
 
     def step(self, state, command, dt):
         """Advance the plant by dt under a commanded joint torque vector.
@@ -162,33 +126,13 @@ class Simulator:
         SimState
             A new state (the input is not modified).
         """
-        r = self.robot
-        cfg = self.config
         s = state.copy()
-        h = dt / cfg.substeps
-        command_force = np.clip(r.actuator_forces(np.asarray(command, float)),
-                                -self.force_limit, self.force_limit)
-        for _ in range(cfg.substeps):
-            v = s.qd / r.transmission
-            if cfg.pressure_dynamics:
-                force = self.pressure_step(s, command_force, v, h)
-            else:
-                force = command_force
-            s.force = force
-            tau = force / r.transmission
-            if cfg.friction:
-                s.z, z_dot = self.friction_z_step(s.z, v, h)
-                friction = r.lugre.sigma0 * s.z + r.lugre.sigma1 * z_dot + r.lugre.sigma2 * v
-                tau = tau - friction / r.transmission
-            h_mat, bias = self.mass_and_bias(s.q, s.qd)
-            qdd = np.linalg.solve(h_mat, tau - bias)
-            s.qd = s.qd + h * qdd
-            s.q = s.q + h * s.qd
-            # Mechanical end stops of the cylinders: stop at the stroke ends.
-            lower, upper = r.joint_limits
-            hit = (s.q < lower) | (s.q > upper)
-            s.q = np.clip(s.q, lower, upper)
-            s.qd = np.where(hit, 0.0, s.qd)
+        command_force = np.asarray(command, float) * self.robot.transmission   # F = J tau
+        pressure = self.config.pressure_dynamics and s.p_a is not None
+        p_a = s.p_a if pressure else np.zeros(5)
+        p_b = s.p_b if pressure else np.zeros(5)
+        s.force = kernel.plant_step(s.q, s.qd, s.z, p_a, p_b, command_force, dt,
+                                    *self.plant_args(pressure))
         s.t = state.t + dt
         return s
 
@@ -236,20 +180,19 @@ class Controller:
 
     def command(self, q, qd, q_ref, qd_ref, qdd_ref, effort_ref=None):
         """Joint torque command, shape (5,)."""
-        g = self.gains
-        e = q - q_ref
-        de = qd - qd_ref
-        s = de + g.lam * e
-        qd_r = qd_ref - g.lam * e
-        qdd_r = qdd_ref - g.lam * de
-        r = self.robot
-        # Slotine-Li form with C evaluated at (q, qd_r) in place of C(q, qd) qd_r: the same to
-        # first order in the error and one inverse-dynamics call instead of a Christoffel sum.
-        tau = r.inverse_dynamics(q, qd_r, qdd_r) - g.kd * s
-        if self.friction_compensation:
-            # Steady-state LuGre of the reference velocity (Eq. 4.16), mapped to the joint.
-            tau = tau + r.lugre.steady_state_force(qd_ref / r.transmission) / r.transmission
-        return tau
+        # Slotine-Li form with C evaluated at (q, qd_r) in place of C(q, qd) qd_r (the same to
+        # first order in the error); friction compensation is the steady-state LuGre force of
+        # the reference velocity (Eq. 4.16) mapped to the joint.
+        f = np.asarray
+        return kernel.control_law(f(q, float), f(qd, float), f(q_ref, float), f(qd_ref, float),
+                                  f(qdd_ref, float), *self.control_args())
+
+    def control_args(self):
+        """Constant arguments of ``_sim_kernel.control_law`` (after the reference)."""
+        g, r, lugre = self.gains, self.robot, self.robot.lugre
+        return (g.lam, g.kd, bool(self.friction_compensation), r.transmission, lugre.sigma2,
+                lugre.v_stribeck, lugre.f_coulomb, lugre.f_static, r._params, r.d1, r.d4,
+                r.gravity_acceleration)
 
 
 @dataclasses.dataclass
@@ -264,39 +207,47 @@ class Reference:
 
     def at(self, time):
         """Linear interpolation of the samples; holds the last point after the end."""
-        time = float(np.clip(time, self.t[0], self.t[-1]))
-        k = int(np.clip(np.searchsorted(self.t, time) - 1, 0, len(self.t) - 2))
-        w = (time - self.t[k]) / (self.t[k + 1] - self.t[k])
-        blend = [None if a is None else (1 - w) * a[k] + w * a[k + 1]
-                 for a in (self.q, self.qd, self.qdd, self.effort)]
-        return tuple(blend)
+        t = self.t
+        time = min(max(float(time), t[0]), t[-1])
+        k = min(max(bisect.bisect_right(self._times, time) - 1, 0), len(t) - 2)
+        w = (time - t[k]) / (t[k + 1] - t[k])
+        return tuple(None if a is None else a[k] + w * (a[k + 1] - a[k])
+                     for a in (self.q, self.qd, self.qdd, self.effort))
+
+    def __post_init__(self):
+        self._times = self.t.tolist()
 
 
 def run(simulator, controller, reference, dt=1e-3, state=None, duration=None, progress=None):
-    """Closed loop along ``reference``.
+    """Closed loop along ``reference``, compiled end to end (``_sim_kernel.closed_loop``).
 
     Returns
     -------
     dict
         ``t`` (n,), ``q``, ``qd``, ``q_ref``, ``force``, ``command`` (n, 5) and ``final`` state.
     """
-    state = state or simulator.initial_state(reference.q[0])
+    state = (state or simulator.initial_state(reference.q[0])).copy()
     duration = duration if duration is not None else float(reference.t[-1] - reference.t[0])
     n = int(round(duration / dt))
     log = {k: np.zeros((n + 1, 5)) for k in ('q', 'qd', 'q_ref', 'force', 'command')}
-    log['t'] = np.zeros(n + 1)
-    for k in range(n + 1):
-        q_ref, qd_ref, qdd_ref, effort = reference.at(reference.t[0] + state.t)
-        q_meas = simulator.measure(state)
-        cmd = controller.command(q_meas, state.qd, q_ref, qd_ref, qdd_ref, effort)
-        log['t'][k], log['q'][k], log['qd'][k], log['q_ref'][k] = state.t, state.q, state.qd, \
-            q_ref
-        log['force'][k], log['command'][k] = state.force, cmd
-        if k < n:
-            state = simulator.step(state, cmd, dt)
-        if progress is not None and k % 1000 == 0:
-            progress(k, n)
+    cfg = simulator.config
+    noise = simulator.rng.normal(scale=cfg.position_noise, size=(n + 1, 5)) \
+        if cfg.position_noise > 0 else np.zeros((n + 1, 5))
+    pressure = cfg.pressure_dynamics and state.p_a is not None
+    p_a = state.p_a if pressure else np.zeros(5)
+    p_b = state.p_b if pressure else np.zeros(5)
+    t_ref = np.asarray(reference.t, float)   # the reference starts when the run starts
+    state.force = kernel.closed_loop(
+        t_ref, np.ascontiguousarray(reference.q, float), np.ascontiguousarray(reference.qd, float),
+        np.ascontiguousarray(reference.qdd, float), n, dt, state.q, state.qd, state.z, p_a, p_b,
+        noise, float(cfg.position_quantum), simulator.plant_args(pressure),
+        controller.control_args(), log['q'], log['qd'], log['q_ref'], log['force'],
+        log['command'])
+    log['t'] = state.t + dt * np.arange(n + 1)
+    state.t = state.t + n * dt
     log['final'] = state
+    if progress is not None:
+        progress(n, n)
     return log
 
 
