@@ -16,6 +16,7 @@ import dataclasses
 
 import numpy as np
 
+from rpc_planning.core._spline_kernel import basis_derivatives_kernel
 from rpc_planning.core.errors import InvalidInputError
 
 
@@ -70,51 +71,11 @@ def basis_derivatives(knots, t, degree, n_deriv):
     ders : ndarray, shape (n_deriv + 1, degree + 1, n_cand, n_t)
         ``ders[k, r]`` is the k-th derivative of N_{span - degree + r, degree} at t.
     """
-    p = degree
-    span = find_span(knots, t, p)
-    rows = np.arange(knots.shape[0])[:, None]
-    left = np.empty((p + 1,) + t.shape)
-    right = np.empty((p + 1,) + t.shape)
-    ndu = np.empty((p + 1, p + 1) + t.shape)
-    ndu[0, 0] = 1.0
-    for j in range(1, p + 1):
-        left[j] = t - knots[rows, span + 1 - j]
-        right[j] = knots[rows, span + j] - t
-        saved = np.zeros(t.shape)
-        for r in range(j):
-            ndu[j, r] = right[r + 1] + left[j - r]
-            temp = ndu[r, j - 1] / ndu[j, r]
-            ndu[r, j] = saved + right[r + 1] * temp
-            saved = left[j - r] * temp
-        ndu[j, j] = saved
-    ders = np.zeros((n_deriv + 1, p + 1) + t.shape)
-    for j in range(p + 1):
-        ders[0, j] = ndu[j, p]
-    a = np.zeros((2, p + 1) + t.shape)
-    for r in range(p + 1):
-        s1, s2 = 0, 1
-        a[:] = 0.0
-        a[0, 0] = 1.0
-        for k in range(1, n_deriv + 1):
-            d = np.zeros(t.shape)
-            rk, pk = r - k, p - k
-            if r >= k:
-                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
-                d = a[s2, 0] * ndu[rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = k - 1 if r - 1 <= pk else p - r
-            for j in range(j1, j2 + 1):
-                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
-                d = d + a[s2, j] * ndu[rk + j, pk]
-            if r <= pk:
-                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
-                d = d + a[s2, k] * ndu[r, pk]
-            ders[k, r] = d
-            s1, s2 = s2, s1
-    factor = float(p)
-    for k in range(1, n_deriv + 1):
-        ders[k] *= factor
-        factor *= p - k
+    knots = np.ascontiguousarray(knots, dtype=float)
+    t = np.ascontiguousarray(t, dtype=float)
+    span = np.empty(t.shape, dtype=np.int64)
+    ders = np.zeros((n_deriv + 1, degree + 1) + t.shape)
+    basis_derivatives_kernel(knots, t, int(degree), int(n_deriv), span, ders)
     return span, ders
 
 
