@@ -95,9 +95,11 @@ class Tracker:
         return f < self.best_f if v <= 0 else v < self.best_v
 
     def converged(self, objective, violation):
-        """Thesis rule: coefficient of variation <= tol.cov and best penalty <= tol.FP."""
-        feasible = violation <= 0.0
-        if not feasible.all():
+        """Thesis rule: coefficient of variation of the population's objective <= tol.cov and
+        the penalty of the best <= tol.FP; we also require the best to be feasible. Members at
+        the constraint boundary may be infeasible: a swarm converged onto an active
+        constraint straddles it."""
+        if not (self.best_v <= 0.0) or not np.all(np.isfinite(objective)):
             return False
         mean = np.mean(objective)
         cov = np.std(objective) / abs(mean) if mean != 0 else np.inf
