@@ -16,7 +16,7 @@ import yaml
 
 from rpc_planning.core import io as rpc_io
 from rpc_planning.core.obstacles import CollisionModel, obstacle_from_dict
-from rpc_planning.core.path import WORKSPACE_BOX, plan_path
+from rpc_planning.core.path import WORKSPACE_BOX, plan_path, shortcut
 from rpc_planning.core.regions import make_region
 from rpc_planning.core.robot import RpcRobot
 
@@ -43,6 +43,7 @@ def path_valid(robot, model, points, n=21):
 def ompl_plan(robot, model, start, goal, budget=1.0):
     from ompl import base as ob, geometric as og, util as ou
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(7)
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
     for i in range(3):
@@ -116,10 +117,17 @@ def main():
         ours_ok = ours.ok and path_valid(robot, model, ours.points)
         ours_len = np.linalg.norm(np.diff(ours.points, axis=0), axis=1).sum() if ours_ok \
             else np.nan
+        t0 = time.perf_counter()
+        short = shortcut(robot, model, ours.points) if ours_ok else None
+        short_t = ours_t + time.perf_counter() - t0
+        short_ok = ours_ok and path_valid(robot, model, short)
+        short_len = np.linalg.norm(np.diff(short, axis=0), axis=1).sum() if short_ok \
+            else np.nan
         pts, ompl_t = ompl_plan(robot, model, start, goal)
         ompl_ok = pts is not None and path_valid(robot, model, pts)
         ompl_len = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() if ompl_ok else np.nan
-        rows.append((name, ours_ok, ours_len, ours_t, ompl_ok, ompl_len, ompl_t))
+        rows.append((name, ours_ok, ours_len, ours_t, ompl_ok, ompl_len, ompl_t, short_ok,
+                     short_len, short_t))
     print('| set | planner | success | median path length [m] | median time [ms] |')
     print('|---|---|---|---|---|')
     for label, sel in (('Table 6.1 scenes', slice(0, 9)), ('random scenes', slice(9, None)),
@@ -127,7 +135,8 @@ def main():
         part = rows[sel]
         if not part:
             continue
-        for planner, (ok_i, len_i, t_i) in (('ours (PSO)', (1, 2, 3)),
+        for planner, (ok_i, len_i, t_i) in (('ours (PSO, thesis method)', (1, 2, 3)),
+                                            ('ours + shortcut', (7, 8, 9)),
                                             ('OMPL RRTConnect + simplify', (4, 5, 6))):
             ok = np.array([r[ok_i] for r in part])
             lengths = np.array([r[len_i] for r in part])
@@ -136,7 +145,9 @@ def main():
                   f'{np.nanmedian(lengths):.4f} | {np.median(times) * 1e3:.0f} |')
     both = [r for r in rows if r[1] and r[4]]
     ratio = np.median([r[2] / r[5] for r in both]) if both else np.nan
-    print(f'\nscenes solved by both: {len(both)}; median length ratio ours/OMPL: {ratio:.3f}')
+    ratio_short = np.median([r[8] / r[5] for r in both]) if both else np.nan
+    print(f'\nscenes solved by both: {len(both)}; median length ratio ours/OMPL: {ratio:.3f}, '
+          f'ours + shortcut / OMPL: {ratio_short:.3f}')
 
 
 if __name__ == '__main__':

@@ -169,3 +169,20 @@ def test_full_plan_with_obstacle_is_collision_free(robot, scenario):
     for step in report['path']['steps']:
         assert {'objective', 'step_length', 'd1', 'd2', 'clearance_point_m',
                 'clearance_segment_m'} <= set(step)
+
+
+def test_rpc_plan_path_only_cli(tmp_path):
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / 'path.json'
+    proc = subprocess.run([sys.executable, '-m', 'rpc_planning.cli.plan', 'case1_cube',
+                           '--path-only', '--out', str(out)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    rpc_io.validate(report, 'plan_report.schema.json')
+    points = np.asarray(report['path']['points'])
+    assert len(points) >= 3 and 'trajectory' not in report
+    np.testing.assert_allclose(points[0], [-0.10, 0.3224, 0.2130])
+    np.testing.assert_allclose(points[-1], [0.20, 0.3224, 0.5130])

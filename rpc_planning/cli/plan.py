@@ -67,7 +67,9 @@ def main(argv=None):
         with open(args.out, 'w', encoding='utf-8') as stream:
             json.dump(report, stream, indent=1)
     summary = {k: report[k] for k in ('status', 'error_code', 'message', 'timing')}
-    if result.ok:
+    if result.ok and 'trajectory' not in report:       # --path-only
+        summary['path_points'] = len(report['path']['points'])
+    elif result.ok:
         summary['objective'] = report['objective']
         summary['motion_time_s'] = report['trajectory']['motion_time_s']
         summary['algorithm'] = report['algorithm']

@@ -6,8 +6,8 @@ kinematics within the joint limits (tool pointing down) and the region test d2 >
 of every obstacle (Eq. 5.8, 5.9). It stops when |u_i - P_f| <= R (Eq. 5.6) and appends the
 goal. The sphere is parametrised by azimuth and polar angle, so Eq. 5.7 holds exactly.
 
-Beyond the thesis, every point and every segment is verified with python-fcl against the
-link geometry; a step whose point or segment touches an obstacle is repeated with a larger
+Beyond the thesis, every point and every straight tool-tip segment (21 samples) is verified
+with python-fcl against the link geometry, inside the box and the joint limits; a step whose point or segment touches an obstacle is repeated with a larger
 d_rel (up to three times) before the plan fails with a message.
 """
 import dataclasses
@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 
 from rpc_planning.core import optim
+from rpc_planning.core._path_kernel import step_evaluate
 from rpc_planning.core.errors import Status
 from rpc_planning.core.regions import make_region
 
@@ -57,11 +58,23 @@ class PathResult:
 
 
 class StepProblem:
-    """One step's optimisation over (azimuth, polar angle) on the sphere around ``centre``."""
+    """One step's optimisation over (azimuth, polar angle) on the sphere around ``centre``.
+
+    Objective G = |P_f - u| (Eq. 5.2). Violation: the workspace box, the joint limits (1 mm /
+    1 mrad inside them, because a chord between samples bulges towards the base axis where
+    d3 = r - d4 is smallest) and the region tests at 3 samples of the segment from the centre
+    to u: the thesis' d2 >= d1 + d_rel at u (Eq. 5.9), the region proper (d_rel = 0) along
+    the way (the start itself may lie closer than d_rel; case 1 does). Evaluated by the
+    Numba kernel ``_path_kernel.step_evaluate``.
+    """
 
     def __init__(self, robot, centre, goal, radius, regions, d_rel, tool_angles):
         self.robot, self.centre, self.goal, self.radius = robot, centre, goal, radius
-        self.regions, self.d_rel, self.tool_angles = regions, d_rel, tool_angles
+        self.regions, self.d_rel = regions, d_rel
+        self.tool_angles = (-np.pi / 2, 0.0) if tool_angles is None else tuple(tool_angles)
+        self.packed = pack_regions(regions)
+        self.lower = robot.joint_limits[0] + 1e-3
+        self.upper = robot.joint_limits[1] - 1e-3
 
     def points(self, x):
         azimuth, polar = x[:, 0], x[:, 1]
@@ -69,19 +82,47 @@ class StepProblem:
                            np.cos(polar)), axis=1)
         return self.centre + self.radius * offset
 
-    def violations(self, u):
-        box = np.maximum(WORKSPACE_BOX[0] - u, u - WORKSPACE_BOX[1]).clip(min=0).sum(axis=1)
-        q = self.robot.inverse_kinematics(u, tool_angles=self.tool_angles, check=False)
-        lower, upper = self.robot.joint_limits
-        limits = (np.maximum(lower - q, q - upper).clip(min=0) / (upper - lower)).sum(axis=1)
-        region = np.zeros(u.shape[0])
-        for reg in self.regions:
-            region += np.clip(-reg.margin(u, self.d_rel), 0, None)
-        return box + limits + region
-
     def __call__(self, x):
-        u = self.points(x)
-        return np.linalg.norm(self.goal - u, axis=1), self.violations(u)
+        x = np.ascontiguousarray(x, dtype=float)
+        objective, violation = np.empty(len(x)), np.empty(len(x))
+        r = self.robot
+        step_evaluate(x, np.asarray(self.centre, float), np.asarray(self.goal, float),
+                      float(self.radius), self.packed, float(self.d_rel), WORKSPACE_BOX[0],
+                      WORKSPACE_BOX[1], self.lower, self.upper, r.d1, r.d4, r.d5,
+                      float(self.tool_angles[0]), float(self.tool_angles[1]), 3, objective,
+                      violation)
+        return objective, violation
+
+
+def pack_regions(regions):
+    """Region parameters as rows for the kernel (see ``_path_kernel.region_margin``)."""
+    rows = []
+    for reg in regions:
+        obs = reg.obstacle
+        c = obs.position
+        e_y = np.array([c[0], c[1]]) / reg.distance
+        e_x = np.array([e_y[1], -e_y[0]])
+        z1, z2 = obs.z_range
+        kind = {'sphere': 0, 'cylinder': 1}.get(obs.kind, 2)
+        rows.append([kind, *c, *obs.size, *e_x, *e_y, reg.vertex_distance, reg.focal_length,
+                     z1, z2])
+    return np.array(rows, dtype=float).reshape(-1, 15)
+
+
+def segment_clearance(robot, collision, a, b, tool_angles=None, n=21):
+    """Smallest FCL clearance along the straight tool-tip segment a-b and along the joint-space
+    segment between their configurations (n samples each); -inf where a tool-tip sample
+    leaves the workspace box or needs a joint outside its limits."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    points = a + s * (np.asarray(b) - a)
+    inside = np.all((points >= WORKSPACE_BOX[0] - 1e-9) & (points <= WORKSPACE_BOX[1] + 1e-9))
+    q = robot.inverse_kinematics(points, tool_angles=tool_angles, check=False)
+    if not inside or not robot.within_limits(q).all():
+        return -np.inf
+    # ... and the joint-space interpolation between the two configurations, which is closer
+    # to what the trajectory does between waypoints.
+    joint = q[0] + s * (q[-1] - q[0])
+    return float(min(collision.clearance(q).min(), collision.clearance(joint).min()))
 
 
 def _nearest_d1_d2(regions, point, d_rel):
@@ -91,6 +132,29 @@ def _nearest_d1_d2(regions, point, d_rel):
     reg = regions[int(np.argmin(margins))]
     d1, d2 = reg.focus_directrix_distances(point)
     return float(d1), float(d2)
+
+
+def shortcut(robot, collision, points, tool_angles=None):
+    """Greedy path simplification (beyond the thesis): from each kept point jump to the
+    farthest later point whose straight segment passes :func:`segment_clearance`.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 3)
+
+    Returns
+    -------
+    ndarray, shape (m, 3), m <= n, same start and goal.
+    """
+    kept, i = [points[0]], 0
+    while i < len(points) - 1:
+        j = len(points) - 1
+        while j > i + 1 and segment_clearance(robot, collision, points[i], points[j],
+                                              tool_angles) < 0:
+            j -= 1
+        kept.append(points[j])
+        i = j
+    return np.asarray(kept)
 
 
 def plan_path(robot, start, goal, obstacles, algorithm='pso', radius=0.10, d_rel=0.10,
@@ -159,9 +223,8 @@ def plan_path(robot, start, goal, obstacles, algorithm='pso', radius=0.10, d_rel
                 break
             u = problem.points(result.x[None])[0]
             q_u = robot.inverse_kinematics(u, tool_angles=tool_angles, check=False)
-            q_prev = robot.inverse_kinematics(points[-1], tool_angles=tool_angles, check=False)
             point_clear = float(collision.clearance(q_u))
-            segment_clear = collision.segment_clearance(q_prev, q_u)
+            segment_clear = segment_clearance(robot, collision, points[-1], u, tool_angles)
             if point_clear >= 0 and segment_clear >= 0:
                 d1, d2 = _nearest_d1_d2(regions, u, d_rel)
                 step = dict(objective=float(result.objective),
@@ -178,8 +241,7 @@ def plan_path(robot, start, goal, obstacles, algorithm='pso', radius=0.10, d_rel
                               evaluations)
         points.append(u)
         steps.append(step)
-    q_last = robot.inverse_kinematics(points[-1], tool_angles=tool_angles, check=False)
-    final_clear = collision.segment_clearance(q_last, q_goal)
+    final_clear = segment_clearance(robot, collision, points[-1], goal, tool_angles)
     points.append(goal)
     steps.append(dict(objective=0.0, step_length=float(np.linalg.norm(goal - points[-2])),
                       d1=_nearest_d1_d2(regions, goal, d_rel)[0],
