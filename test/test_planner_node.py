@@ -90,7 +90,14 @@ def test_answers_while_planning_and_cancel(harness):
     response = harness.call(harness.plan_client)
     assert json.loads(response.message)['status'] == 'OK'
     assert time.monotonic() - started < 20.0
+    assert not any(r.get('request_id') == 'slow-1' for r in harness.reports)   # still running
+    # A newer request with the same id cancels the stale one.
+    newer = load_scenario('t5')
+    newer['request_id'] = 'slow-1'
+    harness.request_pub.publish(String(data=json.dumps(newer)))
     assert wait_for(lambda: any(r.get('request_id') == 'slow-1' and r['status'] == 'CANCELED'
+                                for r in harness.reports))
+    assert wait_for(lambda: any(r.get('request_id') == 'slow-1' and r['status'] == 'OK'
                                 for r in harness.reports))
     # ~/cancel stops a plan in progress.
     harness.request_pub.publish(String(data=json.dumps(slow_request('slow-2'))))

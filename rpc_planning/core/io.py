@@ -29,6 +29,9 @@ def validate(payload, schema_name):
     if errors:
         err = errors[0]
         where = '/'.join(str(p) for p in err.absolute_path) or '(top level)'
+        if err.validator == 'anyOf' and not err.absolute_path:
+            raise InvalidInputError('the request needs "waypoints" (to plan) or "cancel": true '
+                                    'with a "request_id" (to cancel that plan)')
         raise InvalidInputError(f'request does not match {schema_name} at {where}: '
                                 f'{err.message[:300]}')
 

@@ -215,7 +215,22 @@ def _plan(request, robot, should_stop, progress, started, start_state=None):
         return result
 
     t0 = time.perf_counter()
-    checks = [JointSpaceCollision(robot, o) for o in obstacles if _has_sector(o)]
+    # First the thesis' joint-space ranges (tool and arm axes, Eq. 5.52-5.54); if the dense FCL
+    # re-check still finds contact, once more with the ranges inflated by the links'
+    # half-width (conservative against the FCL geometry).
+    for inflate in ((0.0, 0.036) if obstacles else (0.0,)):
+        result = _optimise(robot, q_way, obstacles, options, start_state, should_stop,
+                           progress, request_id, started, path_s, collision, path, inflate, t0)
+        if result.status is not Status.PLANNING_FAILED or 'into an obstacle' not in \
+                result.message:
+            break
+    return result
+
+
+def _optimise(robot, q_way, obstacles, options, start_state, should_stop, progress,
+              request_id, started, path_s, collision, path, inflate, t0):
+    checks = [JointSpaceCollision(robot, o, inflate=inflate) for o in obstacles
+              if _has_sector(o)]
     evaluator = TrajectoryEvaluator(robot, q_way, degree=int(options['degree']),
                                     objective=options['objective'],
                                     n_samples=int(options['n_samples']),

@@ -89,7 +89,7 @@ class PlannerNode(Node):
         self.waypoints = None                 # request 'waypoints' entry
         self.executing = None                 # (spline, start_ns, request) of the last plan
         self._lock = threading.Lock()
-        self._current = None
+        self._jobs = {}                       # key -> PlanJob in progress
         self.traj_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', LATCHED)
@@ -189,10 +189,24 @@ class PlannerNode(Node):
             self._publish_report(PlanResult(Status.INVALID_INPUT, str(exc),
                                             request_id=rid).report())
             return
+        if request.get('cancel'):
+            with self._lock:
+                job = self._jobs.get(('request', request['request_id']))
+            if job is not None:
+                job.cancel.set()
+            else:
+                self._publish_report(PlanResult(
+                    Status.INVALID_INPUT, f"no plan in progress with request_id "
+                    f"{request['request_id']!r}", request_id=request['request_id']).report())
+            return
+        if 'waypoints' not in request:
+            self._publish_report(PlanResult(Status.INVALID_INPUT, 'request has no waypoints',
+                                            request_id=request.get('request_id')).report())
+            return
         options = self.options()
         options.update(request.get('options', {}))
         request['options'] = options
-        self.submit(PlanJob(request))
+        self.submit(PlanJob(request), key=('request', request.get('request_id')))
 
     # ------------------------------------------------------------------ services
     def current_request(self):
@@ -218,21 +232,28 @@ class PlannerNode(Node):
 
     def _on_cancel(self, request, response):
         with self._lock:
-            job = self._current
-        if job is None or job.done.is_set():
-            response.success, response.message = False, 'no plan in progress'
-        else:
+            jobs = [j for j in self._jobs.values() if not j.done.is_set()]
+        for job in jobs:
             job.cancel.set()
-            response.success, response.message = True, 'cancel requested'
+        response.success = bool(jobs)
+        response.message = f'cancel requested for {len(jobs)} plan(s)' if jobs else \
+            'no plan in progress'
         return response
 
     # ------------------------------------------------------------------ planning
-    def submit(self, job):
-        """Run ``job`` on a worker thread; a newer job cancels the one in progress."""
+    def submit(self, job, key=('service', None)):
+        """Run ``job`` on a worker thread.
+
+        A newer job with the same key cancels the stale one: ``~/plan`` calls and replans share
+        one key, plan_request messages are keyed by their request_id, so two clients with
+        their own request ids plan concurrently and independently.
+        """
         with self._lock:
-            if self._current is not None:
-                self._current.cancel.set()
-            self._current = job
+            stale = self._jobs.get(key)
+            if stale is not None:
+                stale.cancel.set()
+            self._jobs[key] = job
+        job.key = key
         threading.Thread(target=self._run, args=(job,), daemon=True).start()
         return job
 
@@ -248,6 +269,9 @@ class PlannerNode(Node):
             self._publish_result(job, result)
         finally:
             job.done.set()
+            with self._lock:
+                if self._jobs.get(job.key) is job:
+                    del self._jobs[job.key]
 
     def _publish_result(self, job, result):
         report = result.report(dense=False)
