@@ -13,6 +13,7 @@ import numpy as np
 from rpc_planning.core.errors import InvalidInputError
 
 OBSTACLE_TYPES = ('cylinder', 'sphere', 'cube', 'box')
+MAX_EXTENT = 100.0   # m: anything farther or larger is a unit error, not an obstacle
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,9 +77,9 @@ def _positive(value, what, ident):
     except (TypeError, ValueError):
         raise InvalidInputError(f'obstacle {ident!r}: {what} must be a number, got {value!r}') \
             from None
-    if not math.isfinite(number) or number <= 0:
+    if not math.isfinite(number) or number <= 0 or number > MAX_EXTENT:
         raise InvalidInputError(f'obstacle {ident!r}: {what} must be a finite positive length '
-                                f'in metres, got {value!r}')
+                                f'in metres (at most {MAX_EXTENT:g}), got {value!r}')
     return number
 
 
@@ -91,9 +92,16 @@ def obstacle_from_dict(data, index=0):
     if kind not in OBSTACLE_TYPES:
         raise InvalidInputError(f'obstacle {ident!r}: unknown type {kind!r}; use one of '
                                 f'{", ".join(OBSTACLE_TYPES)}')
-    position = np.asarray(data.get('position', ()), dtype=float).reshape(-1)
+    try:
+        position = np.asarray(data.get('position', ()), dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        position = np.zeros(0)
     if position.shape != (3,) or not np.all(np.isfinite(position)):
         raise InvalidInputError(f'obstacle {ident!r}: position must be 3 finite numbers (m)')
+    if np.abs(position).max() > MAX_EXTENT:
+        raise InvalidInputError(f'obstacle {ident!r}: position {position.tolist()} is more than '
+                                f'{MAX_EXTENT:g} m from the base; send metres in the rpc_base '
+                                'frame')
     if kind == 'cylinder':
         radius = _positive(data.get('radius'), 'radius', ident)
         size = np.array([2 * radius, 2 * radius, _positive(data.get('height'), 'height', ident)])

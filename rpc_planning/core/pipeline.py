@@ -142,12 +142,20 @@ def plan(request, robot=None, should_stop=None, progress=None, start_state=None)
     except (RpcPlanningError, ValueError, TypeError, KeyError, np.linalg.LinAlgError) as exc:
         return _fail(Status.PLANNING_FAILED, f'planning failed: {type(exc).__name__}: {exc}',
                      request_id, started)
+    except Exception as exc:   # the contract: no exception escapes plan()
+        return _fail(Status.PLANNING_FAILED, f'internal error: {type(exc).__name__}: {exc}; '
+                     'please report it with the request', request_id, started)
 
 
 def _plan(request, robot, should_stop, progress, started, start_state=None):
     request_id = request.get('request_id')
     options = {**DEFAULT_OPTIONS, **request.get('options', {})}
     obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request.get('obstacles', []))]
+    for obs in obstacles:
+        if not _has_sector(obs):
+            raise InvalidInputError(f'obstacle {obs.ident!r} covers the base axis of the robot '
+                                    '(its footprint contains x = y = 0); the RPC cannot move '
+                                    'around it: move or shrink it')
     start_q = None
     if start_state is not None:
         start_q = np.asarray(start_state['q'], dtype=float)
