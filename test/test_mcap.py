@@ -203,8 +203,11 @@ def test_replay_timing(tmp_path, rate):
             writer.write('/plan_request', serialize_message(String(data=str(k))), t)
     h = Harness()
     got = []
-    h.client.create_subscription(String, '/plan_request',
-                                 lambda m: got.append((m.data, time.monotonic())), 10)
+    # The middleware's reception time of each message (MessageInfo), independent of when the
+    # executor gets round to the callback.
+    h.client.create_subscription(
+        String, '/plan_request',
+        lambda m, info: got.append((m.data, info['received_timestamp'] * 1e-9)), 10)
     try:
         time.sleep(0.5)
         replay(h.client, bag, rate=rate)

@@ -126,7 +126,7 @@ def test_short_soak(harness):
         s = load_scenario(scenes[k % 9])
         harness.obstacle_pub.publish(obstacle_markers(s['obstacles']))
         harness.waypoint_pub.publish(pose_array(s['waypoints']['cartesian']))
-        time.sleep(0.15)
+        time.sleep(0.4)   # topics and the service are not synchronised (docs/reliability.md)
         t0 = time.monotonic()
         response = harness.call(harness.plan_client, timeout=60)
         latencies.append(time.monotonic() - t0)

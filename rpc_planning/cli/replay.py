@@ -22,7 +22,13 @@ def replay(node, bag, rate=1.0, topics=None, clock=False, qos_depth=100):
             publishers[topic] = node.create_publisher(message_class(schema), topic, qos)
     if not messages:
         return 0
-    time.sleep(0.5)   # discovery
+    # Discovery: wait (up to 3 s) until every publisher sees a subscriber, so the first
+    # messages are not lost or late.
+    end = time.monotonic() + 3.0
+    while time.monotonic() < end and not all(p.get_subscription_count() > 0
+                                             for p in publishers.values()):
+        time.sleep(0.01)
+    time.sleep(0.2)
     t0_log, t0_wall = messages[0][2], time.monotonic()
     for topic, _, log_ns, data in messages:
         due = t0_wall + (log_ns - t0_log) * 1e-9 / rate
