@@ -116,6 +116,22 @@ def test_stick_below_breakaway(robot, level, fraction, moves):
         assert moved < 0.005 and abs(state.qd[2]) < 5e-3
 
 
+@pytest.mark.parametrize('dt', [2e-3, 5e-3])
+def test_slower_control_rates_stay_stable(robot, dt):
+    """Sub-steps adapt to the control period (found by the demo at 500 Hz: joint 5 diverged
+    with 1 ms sub-steps, the LuGre damping of actuator 5 needing h < ~1 ms)."""
+    with open(rpc_io.scenario_path('t5'), encoding='utf-8') as stream:
+        request = yaml.safe_load(stream)
+    traj = plan(request, robot).trajectory
+    ref = sim.Reference(np.array(traj['t']), np.array(traj['positions']),
+                        np.array(traj['velocities']), np.array(traj['accelerations']))
+    simulator = sim.Simulator(robot, sim.SimConfig(friction=True))
+    assert simulator.substeps(dt) * sim.MAX_SUBSTEP >= dt - 1e-12
+    log = sim.run(simulator, sim.Controller(robot), ref, dt=dt, duration=float(ref.t[-1]))
+    assert np.all(np.array(sim.tracking_errors(log)['max']) <= [0.0478, 0.0146, 0.0214,
+                                                                0.1101, 0.0524])
+
+
 def test_closed_loop_t5_tracking_beats_real_robot(robot):
     with open(rpc_io.scenario_path('t5'), encoding='utf-8') as stream:
         request = yaml.safe_load(stream)

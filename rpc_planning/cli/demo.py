@@ -59,9 +59,7 @@ def run_demo(scenario='case1_cube', out='out', then_t5=True, log=print):
     from rclpy.parameter import Parameter
     planner = PlannerNode(context=context)
     robot_node = MockRobotNode(context=context, parameter_overrides=[
-        Parameter('initial_configuration', value=q0.tolist()),
-        # 500 Hz leaves the planner CPU time on this 2-core machine (the plant is Python).
-        Parameter('control_rate', value=500.0)])
+        Parameter('initial_configuration', value=q0.tolist())])
     recorder = RecorderNode(output=bag_dir, context=context)
     client = Node('rpc_demo', context=context)
     errors, reports = [], []

@@ -13,7 +13,7 @@ import numpy as np
 SPHERE, CYLINDER, BOX = 0, 1, 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def region_margin(x, y, z, reg, d_rel):
     """min(d2 - d1 - d_rel (region 2), outside distance (region 1)) for one obstacle.
 
@@ -43,7 +43,7 @@ def region_margin(x, y, z, reg, d_rel):
     return min(d2 - d1 - d_rel, outside)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def step_evaluate(x, centre, goal, radius, regions, d_rel, box_lo, box_hi, lower, upper,
                   d1_dh, d4, d5, theta4, theta5, n_seg, objective, violation):
     """Fill objective (n,) and violation (n,) for candidates x (n, 2)."""

@@ -16,7 +16,7 @@ CRITICAL = 0.528
 FLOW_CONST = math.sqrt(GAMMA / GAS_RT) * (2 / (GAMMA + 1)) ** ((GAMMA + 1) / (2 * (GAMMA - 1)))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def mass_and_bias(q, qd, p, d1, d4, g):
     """H(q) (5, 5) and C(q, qd) qd + G(q) (5,) from one 7-row closed-form call."""
     rows_q = np.empty((7, 5))
@@ -36,12 +36,12 @@ def mass_and_bias(q, qd, p, d1, d4, g):
     return h, tau[5].copy()
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def stribeck(v, fc, fs, vs):
     return fc + (fs - fc) * math.exp(-(v / vs) ** 2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def bristle_step(z, v, h, sigma0, fc, fs, vs):
     """Exact LuGre bristle update for v frozen over h: dz/dt = v - a z, a = |v| s0 / g(v).
 
@@ -55,7 +55,7 @@ def bristle_step(z, v, h, sigma0, fc, fs, vs):
     return z_new, (z_new - z) / h
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def orifice_flow(p_up, p_down, area, discharge):
     ratio = min(max(p_down / p_up, 0.0), 1.0)
     psi = 1.0
@@ -64,7 +64,7 @@ def orifice_flow(p_up, p_down, area, discharge):
     return discharge * area * p_up * FLOW_CONST * psi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def plant_step(q, qd, z, p_a, p_b, command_force, dt, substeps, friction, pressure, lower,
                upper, transmission, sigma0, sigma1, sigma2, vs, fc, fs, area, y_min, stroke,
                p_supply, p_atm, valve_area, dead_volume, discharge, valve_gain, force_limit,
@@ -123,7 +123,7 @@ def plant_step(q, qd, z, p_a, p_b, command_force, dt, substeps, friction, pressu
     return force
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def control_law(q, qd, q_ref, qd_ref, qdd_ref, lam, kd, compensate, transmission, sigma2, vs,
                 fc, fs, p, d1, d4, g):
     """tau = H qdd_r + C(q, qd_r) qd_r + G + tau_f(qd_ref) - kd s (docs/simulator.md)."""
@@ -151,7 +151,7 @@ def control_law(q, qd, q_ref, qd_ref, qdd_ref, lam, kd, compensate, transmission
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def interpolate_reference(t_ref, series, time, out):
     """Linear interpolation of series (n, 5) at ``time`` (held outside [t_0, t_end])."""
     n = t_ref.shape[0]
@@ -167,7 +167,7 @@ def interpolate_reference(t_ref, series, time, out):
         out[i] = series[k, i] + w * (series[k + 1, i] - series[k, i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def closed_loop(t_ref, q_ref, qd_ref, qdd_ref, n_steps, dt, q, qd, z, p_a, p_b, noise,
                 quantum, plant, control, log_q, log_qd, log_ref, log_force, log_cmd):
     """The whole closed loop in one kernel: measure, control, step; logs every period.

@@ -7,7 +7,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def basis_derivatives_kernel(knots, t, p, n_deriv, span_out, ders_out):
     """Fill span_out (n_cand, n_t) and ders_out (n_deriv + 1, p + 1, n_cand, n_t)."""
     n_cand, n_t = t.shape

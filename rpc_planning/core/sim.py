@@ -33,6 +33,7 @@ DEAD_VOLUME = 5.0e-6   # m^3, per chamber (assumed)
 DISCHARGE = 0.8        # discharge coefficient C_d (assumed)
 CRITICAL = 0.528       # critical pressure ratio of air
 VALVE_GAIN = 8.0       # proportional valve force-loop gain (assumed)
+MAX_SUBSTEP = 5e-4     # s, longest plant sub-step (stability with sigma1 of joint 5)
 
 
 @dataclasses.dataclass
@@ -90,12 +91,18 @@ class Simulator:
             state.force = force
         return state
 
-    def plant_args(self, pressure=None):
+    def substeps(self, dt):
+        """Plant sub-steps for a control period dt: at least ``config.substeps`` and short
+        enough (<= MAX_SUBSTEP) for the explicit mechanics with the LuGre damping sigma1 of
+        joint 5 (sigma1 / (J^2 h55) ~ 2,060 1/s needs h < ~1 ms; we keep a factor 2)."""
+        return max(int(self.config.substeps), int(np.ceil(dt / MAX_SUBSTEP - 1e-9)))
+
+    def plant_args(self, pressure=None, dt=1e-3):
         """Constant arguments of ``_sim_kernel.plant_step`` (after dt), as a tuple."""
         r, cfg, lugre = self.robot, self.config, self.robot.lugre
         pressure = cfg.pressure_dynamics if pressure is None else pressure
         lower, upper = r.joint_limits
-        return (int(cfg.substeps), bool(cfg.friction), bool(pressure), lower, upper,
+        return (self.substeps(dt), bool(cfg.friction), bool(pressure), lower, upper,
                 r.transmission, lugre.sigma0, lugre.sigma1, lugre.sigma2, lugre.v_stribeck,
                 lugre.f_coulomb, lugre.f_static, r.actuator_area, self.y_min, self.stroke,
                 r.p_supply, r.p_atm, VALVE_AREA, DEAD_VOLUME, DISCHARGE, VALVE_GAIN,
@@ -132,7 +139,7 @@ class Simulator:
         p_a = s.p_a if pressure else np.zeros(5)
         p_b = s.p_b if pressure else np.zeros(5)
         s.force = kernel.plant_step(s.q, s.qd, s.z, p_a, p_b, command_force, dt,
-                                    *self.plant_args(pressure))
+                                    *self.plant_args(pressure, dt))
         s.t = state.t + dt
         return s
 
@@ -240,7 +247,7 @@ def run(simulator, controller, reference, dt=1e-3, state=None, duration=None, pr
     state.force = kernel.closed_loop(
         t_ref, np.ascontiguousarray(reference.q, float), np.ascontiguousarray(reference.qd, float),
         np.ascontiguousarray(reference.qdd, float), n, dt, state.q, state.qd, state.z, p_a, p_b,
-        noise, float(cfg.position_quantum), simulator.plant_args(pressure),
+        noise, float(cfg.position_quantum), simulator.plant_args(pressure, dt),
         controller.control_args(), log['q'], log['qd'], log['q_ref'], log['force'],
         log['command'])
     log['t'] = state.t + dt * np.arange(n + 1)

@@ -6,6 +6,7 @@ docs/ros_interface.md.
 """
 import copy
 import json
+import sys
 import threading
 import time
 
@@ -81,6 +82,11 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('rpc_planner', **kwargs)
+        # Planning is CPU-bound on a worker thread while the executor threads wake for every
+        # message. With CPython's default 5 ms GIL switch interval that convoy slowed a plan
+        # 6x (one 100 Hz topic recorded in the same process) to 30x (all topics): measured in
+        # docs/benchmarks.md. 0.1 ms removes it; it is process-wide, so the node sets it.
+        sys.setswitchinterval(min(sys.getswitchinterval(), 1e-4))
         self.robot = RpcRobot.from_config()
         self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set_parameters)
