@@ -11,6 +11,10 @@ def replay(node, bag, rate=1.0, topics=None, clock=False, qos_depth=100):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from rpc_planning.ros.recorder_node import LATCHED_TOPICS, message_class
+    import sys
+    # Publishing on time must not wait for the GIL behind the executor threads (the default
+    # 5 ms switch interval delayed single messages by up to 30 ms).
+    sys.setswitchinterval(min(sys.getswitchinterval(), 1e-4))
     messages, finished, _ = read_messages(bag, topics)
     publishers = {}
     clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
@@ -28,18 +32,23 @@ def replay(node, bag, rate=1.0, topics=None, clock=False, qos_depth=100):
     while time.monotonic() < end and not all(p.get_subscription_count() > 0
                                              for p in publishers.values()):
         time.sleep(0.01)
-    time.sleep(0.2)
+    time.sleep(1.0)   # let the readers finish matching too (reliable QoS handshake)
+    import gc
+    gc_was_enabled = gc.isenabled()
+    gc.disable()   # a collection pause mid-replay would delay a message
     t0_log, t0_wall = messages[0][2], time.monotonic()
     for topic, _, log_ns, data in messages:
         due = t0_wall + (log_ns - t0_log) * 1e-9 / rate
         delay = due - time.monotonic()
-        if delay > 0.003:
-            time.sleep(delay - 0.003)   # sleep may overshoot; spin the last 3 ms
+        if delay > 0.02:
+            time.sleep(delay - 0.02)   # sleep may overshoot; spin the last 20 ms
         while time.monotonic() < due:
             pass
         if clock_pub is not None:
             clock_pub.publish(Clock(clock=_time(log_ns)))
         publishers[topic].publish(data)
+    if gc_was_enabled:
+        gc.enable()
     return len(messages)
 
 
