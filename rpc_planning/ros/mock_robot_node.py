@@ -5,6 +5,7 @@ publishes ``joint_states``, ``~/tracking_error`` (when a trajectory ends) and ``
 The simulation runs on its own thread, paced to ``time_scale`` times real time.
 """
 import json
+import signal
 import threading
 import time
 
@@ -275,17 +276,27 @@ def _matrix_to_quaternion(rot):
     return float(x), float(y), float(z), float(w)
 
 
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(args=None):
     rclpy.init(args=args)
+    # SIGTERM (ros2 launch, systemd, tests) stops the node like Ctrl-C, from the main thread.
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     node = None
+    executor = MultiThreadedExecutor(num_threads=2)
     try:
         node = MockRobotNode()
-        executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(node)
-        executor.spin()
+        # spin_once with a timeout returns to Python regularly, so SIGINT/SIGTERM handlers run
+        # even when no message arrives.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown(timeout_sec=5.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -6,6 +6,7 @@ docs/ros_interface.md.
 """
 import copy
 import json
+import signal
 import sys
 import threading
 import time
@@ -351,17 +352,28 @@ def _request_id_of(text):
         return None
 
 
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(args=None):
     rclpy.init(args=args)
+    # SIGTERM (ros2 launch, systemd, tests) stops the node like Ctrl-C, from the main thread.
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     node = None
+    executor = MultiThreadedExecutor(num_threads=4)
     try:
         node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
-        executor.spin()
+        # spin_once with a timeout returns to Python regularly, so SIGINT/SIGTERM handlers run
+        # even when no message arrives.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # Shut the executor's thread pool down first: its threads are joined at exit.
+        executor.shutdown(timeout_sec=5.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

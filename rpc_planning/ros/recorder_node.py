@@ -76,7 +76,8 @@ def main(args=None):
         node = RecorderNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():                     # returns to Python so signal handlers run
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
