@@ -18,7 +18,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
                                 'test'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array, wait_for  # noqa
+from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array  # noqa
 
 SCENES = [f'case{c}_{o}' for c in (1, 2, 3) for o in ('cylinder', 'sphere', 'cube')]
 

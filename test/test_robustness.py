@@ -5,7 +5,6 @@ Short versions here; the long runs are ``bench/fuzz_wire.py`` and ``bench/soak.p
 import json
 import os
 import random
-import signal
 import subprocess
 import sys
 import time

@@ -1,5 +1,4 @@
 """The pneumatic-robot simulator (rigid body + LuGre + actuators) and its controller."""
-import copy
 
 import numpy as np
 import pytest

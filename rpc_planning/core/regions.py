@@ -199,7 +199,6 @@ class JointSpaceCollision:
     def penetration(self, q):
         """Smallest of the three normalised penetrations per configuration, (...,)."""
         q = np.asarray(q, float)
-        region = self.region
         theta1, d2, d3 = q[..., 0], q[..., 1], q[..., 2]
         half = 0.5 * (self.sector[1] - self.sector[0])
         centre = 0.5 * (self.sector[1] + self.sector[0])

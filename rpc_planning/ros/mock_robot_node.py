@@ -5,14 +5,11 @@ publishes ``joint_states``, ``~/tracking_error`` (when a trajectory ends) and ``
 The simulation runs on its own thread, paced to ``time_scale`` times real time.
 """
 import json
-import signal
 import threading
 import time
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -25,6 +22,7 @@ from rpc_planning.core.obstacles import LINK_GEOMETRY
 from rpc_planning.core.robot import RpcRobot
 from rpc_planning.ros.conversions import BASE_FRAME, duration_to_seconds, ns_to_time, \
     time_to_ns
+from rpc_planning.ros.node_main import run_node
 from rpc_planning.ros.planner_node import LATCHED
 
 HOME = [0.0, 0.25, 0.0172, -1.5707963267948966, 0.0]
@@ -276,30 +274,8 @@ def _matrix_to_quaternion(rot):
     return float(x), float(y), float(z), float(w)
 
 
-def _raise_keyboard_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(args=None):
-    rclpy.init(args=args)
-    # SIGTERM (ros2 launch, systemd, tests) stops the node like Ctrl-C, from the main thread.
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    node = None
-    executor = MultiThreadedExecutor(num_threads=2)
-    try:
-        node = MockRobotNode()
-        executor.add_node(node)
-        # spin_once with a timeout returns to Python regularly, so SIGINT/SIGTERM handlers run
-        # even when no message arrives.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown(timeout_sec=5.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MockRobotNode, args, num_threads=2)
 
 
 if __name__ == '__main__':

@@ -6,17 +6,13 @@ docs/ros_interface.md.
 """
 import copy
 import json
-import signal
 import sys
 import threading
-import time
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
     SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from geometry_msgs.msg import PoseArray
@@ -34,6 +30,7 @@ from rpc_planning.core.pipeline import PlanResult, plan
 from rpc_planning.core.regions import make_region
 from rpc_planning.core.robot import RpcRobot
 from rpc_planning.ros import conversions as conv
+from rpc_planning.ros.node_main import run_node
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -352,31 +349,8 @@ def _request_id_of(text):
         return None
 
 
-def _raise_keyboard_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(args=None):
-    rclpy.init(args=args)
-    # SIGTERM (ros2 launch, systemd, tests) stops the node like Ctrl-C, from the main thread.
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    node = None
-    executor = MultiThreadedExecutor(num_threads=4)
-    try:
-        node = PlannerNode()
-        executor.add_node(node)
-        # spin_once with a timeout returns to Python regularly, so SIGINT/SIGTERM handlers run
-        # even when no message arrives.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # Shut the executor's thread pool down first: its threads are joined at exit.
-        executor.shutdown(timeout_sec=5.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlannerNode, args, num_threads=4)
 
 
 if __name__ == '__main__':

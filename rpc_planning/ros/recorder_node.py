@@ -4,17 +4,14 @@ Subscribes with ``raw=True`` so the CDR bytes go to the file untouched. SIGINT/S
 the file; chunks are flushed every ``flush_period`` so a SIGKILL loses at most that much.
 """
 import importlib
-import os
-import signal
 import time
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from rpc_planning.core.mcap_io import DEFAULT_TOPICS, BagWriter, qos_yaml
+from rpc_planning.ros.node_main import run_node
 
 LATCHED_TOPICS = {'/obstacles', '/waypoints', '/joint_trajectory', '/rpc_planner/path',
                   '/rpc_planner/markers', '/rpc_mock_robot/tracking_error'}
@@ -66,24 +63,7 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-
-    def stop(signum, frame):
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, stop)
-    try:
-        node = RecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():                     # returns to Python so signal handlers run
-            executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()   # finishes the MCAP and writes metadata.yaml
-        rclpy.try_shutdown()
+    run_node(RecorderNode, args, num_threads=1)
 
 
 if __name__ == '__main__':
