@@ -23,8 +23,11 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(VPY) -m pytest -q -m '' test
 
+# Benchmarks (docs/benchmarks.md); OMPL is a benchmark-only reference. The long robustness
+# runs are separate: bench/soak.py and bench/fuzz_wire.py (docs/reliability.md).
 bench: $(STAMP)
-	for f in bench/bench_*.py; do echo "== $$f"; $(VPY) $$f || exit 1; done
+	$(VPY) -m pip install --quiet ompl==2.0.1
+	for f in bench/bench_*.py; do echo "== $$f"; ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(VPY) $$f || exit 1; done
 
 clean:
 	rm -rf $(VENV) out build install log *.egg-info
