@@ -10,7 +10,6 @@ import collections
 import json
 import os
 import random
-import subprocess
 import sys
 import time
 
@@ -18,8 +17,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
                                 'test'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array, wait_for  # noqa
-from soak import rss_kib  # noqa
+from ros_helpers import Harness, load_scenario, obstacle_markers, planner_process, pose_array, \
+    rss_kib, wait_for  # noqa
 from test_robustness import fuzz_messages, send  # noqa
 
 
@@ -27,9 +26,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--rounds', type=int, default=20)
     args = parser.parse_args()
-    node = subprocess.Popen([sys.executable, '-m', 'rpc_planning.ros.planner_node',
-                             '--ros-args', '-p', 'replan_on_change:=false',
-                             '--log-level', 'warn'])
+    node = planner_process()
     h = Harness()
     sent, answered, slowest = collections.Counter(), collections.Counter(), {}
     rss, responsive = [], []

@@ -8,7 +8,6 @@ Run: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST .venv/bin/python bench/soak.py [--r
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 
@@ -18,26 +17,17 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
                                 'test'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array  # noqa
+from ros_helpers import Harness, load_scenario, obstacle_markers, planner_process, pose_array, \
+    rss_kib  # noqa
 
 SCENES = [f'case{c}_{o}' for c in (1, 2, 3) for o in ('cylinder', 'sphere', 'cube')]
-
-
-def rss_kib(pid):
-    with open(f'/proc/{pid}/status', encoding='ascii') as stream:
-        for line in stream:
-            if line.startswith('VmRSS:'):
-                return int(line.split()[1])
-    return 0
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--requests', type=int, default=1000)
     args = parser.parse_args()
-    node = subprocess.Popen([sys.executable, '-m', 'rpc_planning.ros.planner_node',
-                             '--ros-args', '-p', 'replan_on_change:=false',
-                             '--log-level', 'warn'])
+    node = planner_process()
     h = Harness()
     latencies, failures, rss_50 = [], 0, None
     try:

@@ -70,17 +70,31 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
+def rss_kib(pid='self'):
+    """Resident memory of a process (KiB), from /proc."""
+    with open(f'/proc/{pid}/status', encoding='ascii') as stream:
+        for line in stream:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1])
+    return 0
+
+
+def planner_process():
+    """A planner_node in its own process (no replan, warnings only), for soak and fuzz runs."""
+    import subprocess
+    import sys
+    return subprocess.Popen([sys.executable, '-m', 'rpc_planning.ros.planner_node',
+                             '--ros-args', '-p', 'replan_on_change:=false',
+                             '--log-level', 'warn'])
+
+
 def load_scenario(name):
     with open(rpc_io.scenario_path(name), encoding='utf-8') as stream:
         return yaml.safe_load(stream)
 
 
-def obstacle_markers(obstacles, ns='scene'):
-    return obstacles_to_markers(obstacles, ns)
-
-
-def pose_array(points):
-    return points_to_pose_array(points)
+obstacle_markers = obstacles_to_markers
+pose_array = points_to_pose_array
 
 
 def check_like_jtc(msg, robot):

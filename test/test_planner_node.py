@@ -8,7 +8,6 @@ import time
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseArray
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -261,9 +260,6 @@ def test_bad_markers_and_waypoints(harness):
             harness.reports[-1]['message'], harness.reports[-1]
     response = harness.call(harness.plan_client)
     assert not response.success and 'no waypoints' in response.message
-    wrong_frame = PoseArray()
-    wrong_frame.header.frame_id = 'map'
-    harness.waypoint_pub.publish(wrong_frame)
 
 
 def test_invalid_parameter_update_refused(harness):

@@ -15,18 +15,10 @@ from geometry_msgs.msg import Pose, PoseArray
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array, wait_for
+from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array, rss_kib, wait_for
 from rpc_planning.ros.planner_node import PlannerNode
 
 pytestmark = pytest.mark.ros
-
-
-def rss_kib():
-    with open('/proc/self/status', encoding='ascii') as stream:
-        for line in stream:
-            if line.startswith('VmRSS:'):
-                return int(line.split()[1])
-    return 0
 
 
 def fuzz_messages(rng, big=True):
@@ -91,15 +83,12 @@ def responsive(h):
 
 def test_wire_fuzz_each_answered_and_still_serving(harness):
     rng = random.Random(8)
-    outcomes = {}
     for family, kind, payload in fuzz_messages(rng):
         n = len(harness.reports)
-        started = time.monotonic()
         send(harness, kind, payload)
         assert wait_for(lambda: len(harness.reports) > n, 30), family
         report = harness.reports[-1]
         assert report['error_code'] == -2 and report['message'], (family, report)
-        outcomes[family] = (report['error_code'], time.monotonic() - started)
     assert responsive(harness)
 
 
@@ -173,7 +162,7 @@ def test_planner_killed_mid_plan_then_restarted(tmp_path):
     code = f'''
 import json, sys, time, subprocess, os, signal
 sys.path.insert(0, {os.path.dirname(__file__)!r})
-from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array, wait_for
+from ros_helpers import Harness, load_scenario, obstacle_markers, pose_array, rss_kib, wait_for
 from std_srvs.srv import Trigger
 from rclpy.parameter import Parameter
 def start():

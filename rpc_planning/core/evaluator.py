@@ -215,12 +215,6 @@ class TrajectoryEvaluator:
         """The optimiser-facing callable: X (n_pop, n_int) -> (objective, violation)."""
         return IntervalProblem(self)
 
-    def peaks(self, h, n_samples=None):
-        """Peak |velocity|, |acceleration|, |jerk|, |torque| per joint of one candidate."""
-        _, states, tau = self.sample(np.atleast_2d(h), n_samples)
-        return dict(velocity=np.abs(states[1][0]).max(0), acceleration=np.abs(states[2][0]).max(0),
-                    jerk=np.abs(states[3][0]).max(0), torque=np.abs(tau[0]).max(0))
-
 
 class IntervalProblem:
     """Adapter from :class:`TrajectoryEvaluator` to the optimiser contract (optim.base)."""

@@ -121,8 +121,8 @@ def segment_clearance(robot, collision, a, b, tool_angles=None, n=21):
         return -np.inf
     # ... and the joint-space interpolation between the two configurations, which is closer
     # to what the trajectory does between waypoints.
-    joint = q[0] + s * (q[-1] - q[0])
-    return float(min(collision.clearance(q).min(), collision.clearance(joint).min()))
+    return float(min(collision.clearance(q).min(),
+                     collision.segment_clearance(q[0], q[-1], n)))
 
 
 def _nearest_d1_d2(regions, point, d_rel):
@@ -243,9 +243,9 @@ def plan_path(robot, start, goal, obstacles, algorithm='pso', radius=0.10, d_rel
         steps.append(step)
     final_clear = segment_clearance(robot, collision, points[-1], goal, tool_angles)
     points.append(goal)
+    d1_goal, d2_goal = _nearest_d1_d2(regions, goal, d_rel)
     steps.append(dict(objective=0.0, step_length=float(np.linalg.norm(goal - points[-2])),
-                      d1=_nearest_d1_d2(regions, goal, d_rel)[0],
-                      d2=_nearest_d1_d2(regions, goal, d_rel)[1],
+                      d1=d1_goal, d2=d2_goal,
                       clearance_point_m=float(collision.clearance(q_goal)),
                       clearance_segment_m=final_clear, iterations=0, evaluations=0,
                       d_rel_used=None, goal=True))

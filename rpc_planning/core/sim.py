@@ -24,14 +24,11 @@ import numpy as np
 
 from rpc_planning.core import _sim_kernel as kernel
 
-# Pneumatic constants (assumed; docs/simulator.md): air, 20 degC.
-GAS_R = 287.0          # J/(kg K)
-GAS_T = 293.15         # K
-GAMMA = 1.4
+# Valve and chamber constants (assumed; docs/simulator.md). R, T, gamma of air and the
+# critical pressure ratio live with the equations in _sim_kernel.py.
 VALVE_AREA = 1.2e-5    # m^2, maximum orifice area of a 1/8" proportional valve (assumed)
 DEAD_VOLUME = 5.0e-6   # m^3, per chamber (assumed)
 DISCHARGE = 0.8        # discharge coefficient C_d (assumed)
-CRITICAL = 0.528       # critical pressure ratio of air
 VALVE_GAIN = 8.0       # proportional valve force-loop gain (assumed)
 MAX_SUBSTEP = 5e-4     # s, longest plant sub-step (stability with sigma1 of joint 5)
 

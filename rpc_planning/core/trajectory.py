@@ -44,17 +44,6 @@ def knot_vector(times, degree):
     return np.concatenate((start, inner, end), axis=1)
 
 
-def find_span(knots, t, degree):
-    """Knot span index i with U_i <= t < U_{i+1} (the last span for t = U_end).
-
-    knots (n_cand, n_knots), t (n_cand, n_t) -> (n_cand, n_t) int.
-    """
-    n_ctrl = knots.shape[1] - degree - 1
-    # Count knots <= t; vectorised searchsorted over rows.
-    span = np.sum(knots[:, None, :] <= t[:, :, None], axis=2) - 1
-    return np.clip(span, degree, n_ctrl - 1)
-
-
 def basis_derivatives(knots, t, degree, n_deriv):
     """Non-zero basis functions and their derivatives (NURBS Book A2.3), vectorised.
 

@@ -196,7 +196,6 @@ class MockRobotNode(Node):
                 self.hold = self.active['ref'].q[-1].copy()
                 self._finish_trajectory(preempted=False)
                 self.active = None
-        self.last_command = cmd
         self.state = self.sim.step(self.state, cmd, dt)
 
     def _finish_trajectory(self, preempted):
