@@ -136,6 +136,11 @@ def test_planning_time_estimate_from_measurements():
     for seconds in (0.2, 0.4, 0.1, 0.1, 0.1):
         estimate.add(seconds)
     assert estimate.value() == pytest.approx(0.15)   # the last three: 0.1 s each
+    # Replans: from the plans until a replan is measured, then from the replans alone.
+    assert estimate.value('route') == pytest.approx(0.15)
+    estimate.add(0.04, 'rest')
+    assert estimate.value('route') == pytest.approx(0.06)
+    assert estimate.value() == pytest.approx(0.15)
 
 
 def test_report_schema_enums_are_the_status_values():

@@ -84,7 +84,7 @@ class MockRobotNode(Node):
         self.state = self.sim.initial_state(q0)
         self.hold = q0.copy()
         self.active = None      # dict: start_s, ref, log
-        self.pending = None
+        self.upcoming: list = []   # trajectories still to start, by start time (``pending``)
         self.lock = threading.Lock()
         self.epoch_ns = self.get_clock().now().nanoseconds   # sim time 0
         self.states_pub = self.create_publisher(JointState, 'joint_states', 10)
@@ -134,7 +134,26 @@ class MockRobotNode(Node):
                 qd = qdd = np.zeros_like(q)
                 effort = None if effort is None else np.vstack((effort, effort))
             ref = sim.Reference(t, q, qd, qdd, effort)
-            self.pending = {'start_s': start_s, 'ref': ref, 'stamp': start}
+            self._replace_from({'start_s': start_s, 'ref': ref, 'stamp': start})
+
+    @property
+    def pending(self):
+        """The next trajectory to start (dict: start_s, ref, stamp), or None."""
+        return self.upcoming[0] if self.upcoming else None
+
+    @pending.setter
+    def pending(self, entry):
+        self.upcoming = [] if entry is None else [entry]
+
+    def _replace_from(self, entry):
+        """
+        Queue a trajectory: it replaces what was to run from its start time on.
+
+        joint_trajectory_controller's trajectory replacement: the part of the current
+        trajectory before the new one's start time is kept. A stop stamped 0.1 s ahead and a
+        plan from its rest state that arrives before the stop began both run, in turn.
+        """
+        self.upcoming = [e for e in self.upcoming if e['start_s'] < entry['start_s']] + [entry]
 
     def _reject(self, exc, now_ns):
         self.rejections.append(str(exc))
@@ -145,8 +164,10 @@ class MockRobotNode(Node):
 
     def reference_at(self, start_s):
         """Return the reference (q, qd, qdd, effort) to follow at sim time ``start_s``."""
-        active = self.pending if self.pending is not None and \
-            self.pending['start_s'] <= start_s else self.active
+        active = self.active
+        for entry in self.upcoming:   # by start time: the last one started by then
+            if entry['start_s'] <= start_s:
+                active = entry
         if active is not None and start_s >= active['start_s']:
             return active['ref'].at(start_s - active['start_s'])
         return self.reference_now()
@@ -205,10 +226,10 @@ class MockRobotNode(Node):
             self.exit_code = 1
 
     def _control_step(self, dt):
-        if self.pending is not None and self.state.t >= self.pending['start_s'] - 1e-12:
+        while self.upcoming and self.state.t >= self.upcoming[0]['start_s'] - 1e-12:
             if self.active is not None:
                 self._finish_trajectory(preempted=True)
-            self.active, self.pending = self.pending, None
+            self.active = self.upcoming.pop(0)
             self.active['log'] = {'t': [], 'q': [], 'q_ref': []}
         q_ref, qd_ref, qdd_ref, effort = self.reference_now()
         q_meas = self.sim.measure(self.state)

@@ -71,7 +71,7 @@ class PlannerNode(ReplanningMixin, Node):
         self.scene_version = 0                # bumped by every obstacle change
         self.clock_offset_ns = 0              # robot's clock ahead of ours (now_ns)
         self._offsets: Deque[int] = collections.deque(maxlen=20)
-        self.reaction_time = 0.05             # s: where the stop search starts to look
+        self.reactions: Deque[float] = collections.deque(maxlen=5)   # stop compute times [s]
         self._lock = threading.Lock()
         self.queue = PlanQueue(self._run, workers=int(self.param('max_concurrent_plans')),
                                max_pending=int(self.param('max_queued_requests')))
@@ -337,7 +337,7 @@ class PlannerNode(ReplanningMixin, Node):
                 result = plan(job.request, self.robot, should_stop=should_stop,
                               start_state=job.start_state)
                 if not job.cancel.is_set():
-                    self.planning_time.add((self.now_ns() - started_ns) * 1e-9)
+                    self.planning_time.add((self.now_ns() - started_ns) * 1e-9, job.kind)
         except Exception as exc:   # never let the worker die silently
             result = PlanResult(Status.PLANNING_FAILED, f'internal error: {exc!r}',
                                 request_id=job.request.get('request_id'))

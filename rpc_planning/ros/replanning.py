@@ -15,7 +15,7 @@ from rpc_planning.core.errors import Status
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import PlanResult
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.braking import BrakeTable, plan_stop, restart_stop
+from rpc_planning.core.planning.braking import BrakeTable, plan_stop
 from rpc_planning.core.planning.replan import clearance_profile, contact_in, \
     remaining_waypoints, state_at
 from rpc_planning.ros import conversions as conv
@@ -30,7 +30,7 @@ class ReplanningMixin:
     -----
     It uses a ``PlannerNode``'s attributes and methods: ``robot``, ``param()``,
     ``now_ns()``, ``queue``, ``executing``, ``obstacles``, ``scene_version``, ``_lock``,
-    ``planning_time``, ``reaction_time``, ``traj_pub``, ``path_pub``, ``markers_pub``,
+    ``planning_time``, ``reactions``, ``traj_pub``, ``path_pub``, ``markers_pub``,
     ``submit()``, ``unreadable_obstacles()``, ``_publish_report()`` and the ``Node``'s
     ``get_clock()`` and ``get_logger()``.
 
@@ -101,23 +101,39 @@ class ReplanningMixin:
                                                             margin, clearance, request)
             self._send(stop.trajectory, stop_ns, request, kind='stop', rest_q=stop.rest_q,
                        brake_at=stop.tau_brake - tau_start, msg=msg)
+            sent_ns = self.now_ns()
+            self.reactions.append((sent_ns - now_ns) * 1e-9)
             info.update(contact_s=contact, stop={
                 'stamp_ns': int(stop_ns), 'brake_s': stop.brake_s,
                 'braking_at_s': stop.tau_brake - tau_start, 'rest_positions': stop.rest_q.tolist(),
                 'clearance_m': stop.rest_clearance, 'before_contact': stop.before_contact,
-                'sent_ns': int(self.now_ns())})
+                'sent_ns': int(sent_ns)})
             with self._lock:
                 ex = self.executing
         self._continue(ex, request, info)
 
+    @property
+    def reaction_time(self):
+        """
+        Time a reaction takes, obstacle message handled to stop sent [s, node clock].
+
+        The median of the last five (``reactions``), 0.05 s before the first: a typical
+        value, not the largest; a stop later than it still joins the executing trajectory
+        without a jump up to its braking point (``_plan_stop``).
+        """
+        return max(0.02, float(np.median(self.reactions))) if self.reactions else 0.05
+
     def _plan_stop(self, ex, collision, profile, period, margin, clearance, request):
         """
-        Compute the stop and its message, stamped to be on the wire before it starts.
+        Compute the stop and its message; one search, one message in the usual case.
 
-        The braking point and time are searched first; the stop is then anchored at now +
-        reaction_margin as measured after the search (``restart_stop``), and its message
-        built. It rests ``stop_clearance`` from the new obstacle if braking allows, else as
-        far as it can, at least ``replan_clearance``.
+        The stop starts at now + ``reaction_margin`` + the measured time a reaction takes
+        (``reaction_time``), so it is on the wire about then; it may arrive a little later:
+        the robot then samples it at "now" (joint_trajectory_controller), and up to its
+        braking point it *is* the executing trajectory, so a late start costs nothing. Only a
+        stop that would arrive after its braking point is moved: it then brakes at once from
+        now + ``reaction_margin``. It rests ``stop_clearance`` from the new obstacle if
+        braking allows, else as far as it can, at least ``replan_clearance``.
         """
         duration = float(ex.trajectory.duration[0])
         keep = float(self.param('stop_clearance'))
@@ -133,34 +149,42 @@ class ReplanningMixin:
                 continue
             stop = plan_stop(self.robot, ex.trajectory, collision, tau_start, contact, period,
                              distance, brake_time=brakes, profile=profile, verify=False)
-            if stop.before_contact and brakes is not None:   # the table's choice, checked
-                stop = plan_stop(self.robot, ex.trajectory, collision, tau_start, contact,
-                                 period, distance, brake_time=brakes, profile=profile)
             if stop.before_contact:
                 break
-        for _ in range(3):
+        if brakes is not None:   # the table's choice, checked
+            stop = plan_stop(self.robot, ex.trajectory, collision, tau_start,
+                             contact_in(profile, distance), period, distance,
+                             brake_time=brakes, profile=profile)
+        msg = self._message(stop.trajectory, request)
+        brake_ns = ex.start_ns + int(round(stop.tau_brake * 1e9))
+        if self.now_ns() + 0.5 * margin * 1e9 > brake_ns:
+            # Too late for its braking point: brake at once, as hard as the limits allow.
             elapsed = max((self.now_ns() - ex.start_ns) * 1e-9, 0.0)
-            later = restart_stop(stop, ex.trajectory, max(elapsed + margin, stop.tau_start))
-            if later is None:   # past the braking point: brake at once, as the limits allow
-                contact = contact_in(profile, clearance) or duration
-                later = plan_stop(self.robot, ex.trajectory, collision,
-                                  min(elapsed + margin, duration), contact, period, clearance,
-                                  profile=profile)
-            stop = later
+            stop = plan_stop(self.robot, ex.trajectory, collision,
+                             min(elapsed + margin, duration),
+                             contact_in(profile, clearance) or duration, period, clearance,
+                             brake_time=brakes, profile=profile)
             msg = self._message(stop.trajectory, request)
-            stop_ns = ex.start_ns + int(round(stop.tau_start * 1e9))
-            if self.now_ns() + 0.5 * margin * 1e9 < stop_ns:
-                break
+        stop_ns = ex.start_ns + int(round(stop.tau_start * 1e9))
         return stop, stop_ns, stop.tau_start, msg
 
     def _continue(self, ex, request, info):
-        """From a stop being executed: a route before its braking point, or a plan from rest."""
+        """
+        From a stop being executed: a route spliced onto it, or a plan from its rest state.
+
+        The splice is now + ``reaction_margin`` + the replan estimate. Before the braking
+        point the route takes over at full speed; during the braking, from the state the stop
+        has reached there (position to jerk: the route starts continuous with it). Splicing
+        later than the rest point is what the plan from rest does.
+        """
         now_ns = self.now_ns()
         elapsed = max((now_ns - ex.start_ns) * 1e-9, 0.0)
         margin = float(self.param('reaction_margin'))
-        splice = elapsed + margin + self.planning_time.value()
-        info['planning_estimate_s'] = self.planning_time.value()
-        if ex.brake_at is not None and splice <= ex.brake_at:
+        estimate = self.planning_time.value('route')
+        splice = elapsed + margin + estimate
+        period = float(request['options'].get('sample_period', 0.01))
+        info['planning_estimate_s'] = estimate
+        if ex.kind == 'stop' and splice < float(ex.trajectory.duration[0]) - period:
             stamp_ns = ex.start_ns + int(round(splice * 1e9))
             request = dict(request, waypoints=remaining_waypoints(
                 self.robot, ex.trajectory, request['waypoints'], splice))
@@ -171,8 +195,8 @@ class ReplanningMixin:
             if self.submit(job) is None:   # queue full: the stop already sent runs
                 self._stopped(ex, request, 'the plan queue is full', info)
         else:
-            self._stopped(ex, request, 'no time to plan a route before the braking point '
-                          f'(planning estimate {self.planning_time.value():.3f} s)', info)
+            self._stopped(ex, request, 'no time to plan a route before the robot comes to '
+                          f'rest (planning estimate {estimate:.3f} s)', info)
 
     def _stopped(self, ex, request, why, info):
         """Report that the robot stops, then plan from the rest state."""

@@ -214,14 +214,17 @@ def plan_stop(robot, spline, collision, tau_start, tau_contact, period, clearanc
             tau_brake, brake_s, ok = _latest_brake(exact, tau_start, tau_contact, period)
     brake_s = brake_s if brake_s is not None else float(BRAKE_TIMES[-1])
     trajectory = WarpedTrajectory(spline, BrakingWarp(tau_start, tau_brake - tau_start, brake_s))
+    rest = trajectory.evaluate(np.array([[trajectory.warp.duration]]), 0)[0, 0, 0]
     if profile is not None:
+        # The old path's samples from the start to the rest point, and the rest point itself
+        # (the next sample lies beyond it: the first one closer than ``clearance``).
         t, gaps = profile
-        inside = (t >= tau_start - 1e-9) & (t <= trajectory.warp.tau_end + period)
-        gap = float(gaps[inside].min()) if inside.any() else float('inf')
+        inside = (t >= tau_start - 1e-9) & (t <= trajectory.warp.tau_end + 1e-9)
+        gap = min(float(gaps[inside].min()) if inside.any() else float('inf'),
+                  float(collision.clearance(rest[None])[0]))
     else:
         # Up to the brake it is the old trajectory, checked by first_contact; check the brake.
         _, gap = first_contact(trajectory, collision, tau_brake - tau_start, period, clearance)
-    rest = trajectory.evaluate(np.array([[trajectory.warp.duration]]), 0)[0, 0, 0]
     return StopPlan(trajectory=trajectory, tau_start=tau_start, tau_brake=tau_brake,
                     brake_s=brake_s, rest_q=rest, rest_clearance=gap,
                     before_contact=ok and gap >= clearance)

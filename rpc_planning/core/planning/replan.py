@@ -162,21 +162,32 @@ class PlanningTimeEstimate:
     Planning time to reserve before a splice, from the measured planning times.
 
     The estimate is ``factor`` times the largest of the last ``window`` measurements (in the
-    node's clock, so sim time under ``use_sim_time``), at least ``floor``.
+    node's clock, so sim time under ``use_sim_time``), at least ``floor``. Replans (from a
+    splice or a rest state, ``kind`` 'route' or 'rest') are estimated from replans once one
+    has been measured: a replan starts from a known path and plans in a fraction of a full
+    plan's time (docs/benchmarks.md, "Replan latency"), so full plans would reserve too much
+    and leave no route before the braking point. Until then, from every plan.
     """
+
+    REPLAN_KINDS = ('route', 'rest')
 
     def __init__(self, initial, factor=1.5, window=5, floor=0.05):
         self.samples = []
+        self.replan_samples = []
         self.initial = float(initial)
         self.factor = float(factor)
         self.window = int(window)
         self.floor = float(floor)
 
-    def add(self, seconds):
+    def add(self, seconds, kind='plan'):
         self.samples = (self.samples + [float(seconds)])[-self.window:]
+        if kind in self.REPLAN_KINDS:
+            self.replan_samples = (self.replan_samples + [float(seconds)])[-self.window:]
 
-    def value(self):
-        base = max(self.samples) if self.samples else self.initial
+    def value(self, kind='plan'):
+        samples = self.replan_samples if kind in self.REPLAN_KINDS and self.replan_samples \
+            else self.samples
+        base = max(samples) if samples else self.initial
         return max(self.floor, self.factor * base)
 
 

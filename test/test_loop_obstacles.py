@@ -1,0 +1,246 @@
+"""
+A new obstacle on the remaining path during motion, in the closed loop on sim time (#13).
+
+Scene: Table 6.1's case 2 (start, goal and its 10 cm cube, a JSON obstacle of the request),
+planned with the online default optimiser. A 2 cm sphere is published on ``obstacles`` while
+the trajectory executes, 3.5 cm above where the wrist will be some time later; the links
+reach it earlier. Every trial checks the measured joint states against the sphere and the
+cube (FCL, the links), the position and velocity continuity wherever a new trajectory takes
+over (the stop from the executing one, a route from the stop, a plan from the rest state),
+and that the goal is reached unless no route exists (the planner itself, without a time
+limit, finds none from where the robot rests). All times are sim time; every wait is on a
+condition (the robot's clock, a report, a message), never a sleep.
+"""
+import json
+
+import numpy as np
+import pytest
+from std_msgs.msg import String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from loop_harness import T5_THESIS_MAX, old_spline, place_robot, splice_jumps, start_loop, \
+    wait_sim
+from ros_helpers import load_scenario, obstacle_markers, wait_for
+from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.planning.pipeline import plan
+from rpc_planning.ros.conversions import duration_to_seconds, time_to_ns
+
+pytestmark = pytest.mark.ros
+RESULTS = {}     # measured numbers, printed at the end of the module (pytest -s)
+AHEAD = 0.7      # s: the sphere sits where the wrist will be this long after the message
+# Ten delays after the start (sim s): with AHEAD the spheres lie on case2's path between
+# 0.7 and 1.1 s of its 1.68 s, where neither the start nor the goal touches them.
+DELAYS = np.linspace(0.0, 0.4, 10)
+JUMP_Q, JUMP_QD = 1e-5, 1e-4     # rad or m, rad/s or m/s: continuity at a splice
+
+
+@pytest.fixture(scope='module')
+def loop():
+    h = start_loop()
+    yield h
+    h.close()
+    for key, value in RESULTS.items():
+        print(f'[test_loop_obstacles] {key}: {value}')
+
+
+def scene():
+    """Case 2 with its cube; the online default optimiser (the file names the thesis' PSO)."""
+    request = load_scenario('case2_cube')
+    request['options'].pop('algorithm')
+    return request
+
+
+def sphere_at(robot, spline, tau):
+    """A 2 cm sphere 3.5 cm above the wrist at time tau of the trajectory."""
+    wrist = robot.joint_frames(spline.evaluate(np.array([[tau]]), 0)[0, 0, 0])[1][3]
+    return {'type': 'sphere', 'radius': 0.02, 'position': (wrist + [0.0, 0.0, 0.035]).tolist()}
+
+
+def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
+    """
+    Run case 2 and publish a sphere ``delay`` s after the start; return what was measured.
+
+    The sphere is placed from the time actually reached when it is published: ``ahead`` s
+    later on the trajectory, or at ``tau`` of it.
+    """
+    request = scene()
+    start, goal = np.asarray(request['waypoints']['cartesian'])[[0, -1]]
+    place_robot(h, robot.inverse_kinematics(start))
+    request['request_id'] = rid
+    n_traj, n_rep = len(h.received), len(h.reports)
+    h.request_pub.publish(String(data=json.dumps(request)))
+    assert wait_for(lambda: any(r.get('request_id') == rid and 'replan' not in r
+                                for r in h.reports[n_rep:]), 60)
+    first = next(r for r in h.reports[n_rep:] if r.get('request_id') == rid)
+    assert first['status'] == 'OK', first['message']
+    assert wait_for(lambda: len(h.received) > n_traj, 10)
+    start_ns = first['start_time_ns']
+    assert start_ns == time_to_ns(h.received[-1][1].header.stamp)   # both know the start
+    states_from, n_rejected = len(h.states), len(h.robot_node.rejections)
+    n_err = len(h.errors)
+    assert wait_sim(h, start_ns + int(delay * 1e9))
+    n_traj = len(h.received)
+    spline = old_spline(first)
+    sent_ns = h.robot_node.sim_now_ns()
+    elapsed = (sent_ns - start_ns) * 1e-9
+    obstacle = sphere_at(robot, spline, elapsed + ahead if tau is None else tau)
+    h.obstacle_pub.publish(obstacle_markers([obstacle], ns='loop'))
+    # The warning: from the message to the old trajectory's first FCL contact.
+    model = CollisionModel(robot, [obstacle_from_dict(obstacle)])
+    t_old = np.arange(max(elapsed, 0.0), float(spline.duration[0]), 0.002)
+    gaps = model.clearance(spline.evaluate(t_old[None], 0)[0, 0])
+    assert gaps.min() < 0, 'the obstacle is not on the remaining path'
+    warning = float(t_old[np.argmax(gaps < 0)]) - elapsed
+    assert wait_for(lambda: len(h.received) > n_traj, 20), 'no reaction'
+    latency = (h.received[n_traj][0] - sent_ns) * 1e-9
+    # The outcome: a route (kind route) or a stop (-3) then a plan from rest (kind rest).
+    mine = lambda: [r for r in h.reports[n_rep:] if r.get('request_id') == rid]   # noqa: E731
+    assert wait_for(lambda: any(r.get('replan', {}).get('kind') in ('route', 'rest')
+                                for r in mine()), 90), [r['message'] for r in mine()]
+    outcome = [r for r in mine() if r.get('replan', {}).get('kind') in ('route', 'rest')][-1]
+    if outcome['status'] == 'OK':
+        # Wait for the robot to reach the goal (sim time: the new trajectory's end).
+        stamp = outcome['start_time_ns']
+        assert wait_for(lambda: any(time_to_ns(m.header.stamp) == stamp
+                                    for _, m in h.received), 10)
+        last = next(m for _, m in h.received if time_to_ns(m.header.stamp) == stamp)
+        end_ns = stamp + int(duration_to_seconds(last.points[-1].time_from_start) * 1e9)
+        assert wait_sim(h, end_ns + int(0.3e9), 60)
+    else:
+        assert wait_for(lambda: h.robot_node.active is None and h.robot_node.pending is None,
+                        30)
+    # Measured joint states against the new sphere and the request's own cube (FCL).
+    after = [m for m in h.states[states_from:] if time_to_ns(m.header.stamp) >= start_ns]
+    measured = np.array([list(m.position) for m in after])
+    every = CollisionModel(robot, [obstacle_from_dict(obstacle)]
+                           + [obstacle_from_dict(o) for o in request['obstacles']])
+    with h.robot_node.lock:
+        here = h.robot_node.state.q.copy()
+    reached = bool(np.linalg.norm(robot.tool_position(here) - goal) < 0.01)
+    offline = None
+    if not reached:
+        # Only acceptable when no route exists: the planner itself (no time limit) finds none.
+        result = plan(dict(request, obstacles=request['obstacles'] + [obstacle]), robot,
+                      start_state={'q': here, 'derivatives': np.zeros((3, 5))})
+        offline = {'exists': result.ok, 'status': result.status.name}
+    reaction = next((r['replan'] for r in mine() if 'stop' in r.get('replan', {})), None)
+    # Every trajectory of the trial in the order sent: the plan, then the reaction's.
+    messages = [m for _, m in h.received[n_traj - 1:]]
+    arrivals = [t for t, _ in h.received[n_traj - 1:]]
+    jumps = splice_jumps(messages)
+    with h.planner._lock:
+        kept = h.planner.executing.request['obstacles']
+    trial = {
+        'rid': rid, 'delay_s': round(elapsed, 3), 'warning_s': round(warning, 3),
+        'latency_s': round(latency, 4),
+        'heard_s': None if reaction is None else round((reaction['detected_ns'] - sent_ns)
+                                                       * 1e-9, 4),
+        'computed_s': None if reaction is None else round(
+            (reaction['stop']['sent_ns'] - reaction['detected_ns']) * 1e-9, 4),
+        'estimate_s': None if reaction is None else reaction.get('planning_estimate_s'),
+        'braking_at_s': None if reaction is None else reaction['stop']['braking_at_s'],
+        'outcome': outcome['replan']['kind'], 'outcome_status': outcome['status'],
+        'outcome_message': outcome['message'][:120],
+        'reports': [(r.get('replan', {}).get('kind'), r['status']) for r in mine()],
+        'obstacle': obstacle['position'],
+        'splice_s': outcome['replan'].get('splice_s'),
+        'stopped': any(r['error_code'] == -3 for r in mine()),
+        'reached': reached, 'offline': offline,
+        'sent': len(messages) - 1,
+        'stamps_s': [round((time_to_ns(m.header.stamp) - start_ns) * 1e-9, 3) for m in messages],
+        'ends_s': [round((time_to_ns(m.header.stamp) - start_ns) * 1e-9 + duration_to_seconds(
+            m.points[-1].time_from_start), 3) for m in messages],
+        'received_s': [round((t - start_ns) * 1e-9, 3) for t in arrivals],
+        'tracking': [(round(((e['start_stamp_ns'] or 0) - start_ns) * 1e-9, 3), e['preempted'],
+                      np.round(e['max_abs_error'], 4).tolist()) for e in h.errors[n_err:]],
+        'worst_s': round((time_to_ns(after[int(np.argmin(every.clearance(measured)))].header.stamp)
+                          - start_ns) * 1e-9, 3),
+        'jumps': [(round(a, 7), round(b, 6)) for a, b in jumps],
+        'min_clearance_m': round(float(model.clearance(measured).min()), 4),
+        'min_clearance_all_m': round(float(every.clearance(measured).min()), 4),
+        'rejected': list(h.robot_node.rejections[n_rejected:]),
+        'kept_obstacles': len(kept), 'request_obstacle_kept': request['obstacles'][0] in kept,
+        'final_tool_error_m': round(float(np.linalg.norm(robot.tool_position(here) - goal)), 4)}
+    h.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not h.planner.queue.active(), 60)   # settled before the next trial
+    return trial
+
+
+def check_trial(trial):
+    """What every trial must show, whatever its outcome."""
+    assert trial['warning_s'] >= 0.5, trial
+    assert trial['min_clearance_all_m'] >= 0.0, trial             # no state inside
+    assert not trial['rejected'], trial                          # the robot took every one
+    assert trial['request_obstacle_kept'] and trial['kept_obstacles'] == 2, trial
+    assert all(dq <= JUMP_Q and dqd <= JUMP_QD for dq, dqd in trial['jumps']), trial
+    assert trial['reached'] or not trial['offline']['exists'], trial
+
+
+@pytest.mark.parametrize('k', range(len(DELAYS)))
+def test_obstacle_on_the_remaining_path(loop, robot, k):
+    """Ten delays across the trajectory, each at least 0.5 s before the first contact."""
+    trial = run_trial(loop, robot, f'obstacle-{k}', float(DELAYS[k]))
+    RESULTS.setdefault('obstacle trials', []).append(trial)
+    check_trial(trial)
+
+
+def test_reaction_latency_summary(loop):
+    trials = RESULTS.get('obstacle trials', [])
+    assert len(trials) == len(DELAYS)
+    latency = float(np.median([t['latency_s'] for t in trials]))
+    warning = float(np.median([t['warning_s'] for t in trials]))
+    RESULTS['median latency / median warning'] = (round(latency, 4), round(warning, 3))
+    RESULTS['outcomes'] = [t['outcome'] for t in trials]
+    assert latency <= warning / 3
+    assert sum(t['reached'] for t in trials) == sum(
+        t['offline'] is None or t['offline']['exists'] for t in trials)
+
+
+def test_route_spliced_onto_the_executing_trajectory(loop, robot):
+    """
+    With time to plan before the braking point, a route takes over from the splice state.
+
+    The sphere comes before the motion starts, far ahead (1.1 s into the trajectory): the
+    stop sent at once is replaced from the splice on, before it brakes, by a route around
+    the sphere and the cube, continuous in position and velocity.
+    """
+    if not loop.planner.planning_time.replan_samples:
+        run_trial(loop, robot, 'prime', 0.1)   # one reaction measured: the replan estimate
+    trial = run_trial(loop, robot, 'route', -0.25, tau=1.1)
+    RESULTS['route trial'] = trial
+    check_trial(trial)
+    assert trial['outcome'] == 'route' and trial['outcome_status'] == 'OK', trial
+    assert not trial['stopped'] and trial['reached'], trial
+    assert trial['sent'] == 2, trial                              # the stop, then the route
+    stop_end = trial['ends_s'][1] - trial['stamps_s'][1]
+    assert trial['splice_s'] < stop_end, trial                    # before it came to rest
+
+
+def test_stop_when_no_route_exists(loop, robot):
+    """
+    With no route (the sphere makes the goal unreachable), the stop brakes to rest before it.
+
+    The robot brakes along its path, rests clear of the sphere, and the planner reports
+    MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE (-3); the plan from rest finds the goal in
+    collision.
+    """
+    request = scene()
+    goal = robot.inverse_kinematics(np.asarray(request['waypoints']['cartesian'][-1]))
+    trial = run_trial(loop, robot, 'stop', 0.3, tau=1.63)
+    RESULTS['stop trial'] = trial
+    check_trial(trial)
+    assert trial['stopped'] and trial['outcome'] == 'rest', trial
+    assert trial['outcome_status'] == 'GOAL_IN_COLLISION', trial
+    assert not trial['reached'] and trial['offline'] == {
+        'exists': False, 'status': 'GOAL_IN_COLLISION'}, trial
+    assert trial['sent'] == 1, trial                              # the stop alone
+    sphere = CollisionModel(robot, [obstacle_from_dict(sphere_at(
+        robot, old_spline(next(r for r in loop.reports if r.get('request_id') == 'stop')),
+        1.63))])
+    assert sphere.clearance(goal[None])[0] < 0                     # no route exists
+    stop = next(r['replan']['stop'] for r in loop.reports
+                if r.get('request_id') == 'stop' and 'stop' in r.get('replan', {}))
+    with loop.robot_node.lock:                                     # holds the stop's rest
+        np.testing.assert_allclose(loop.robot_node.hold, stop['rest_positions'], atol=1e-9)
+        # ... within the controller's accuracy at rest (Table 6.17's T5 row as the bound).
+        assert np.all(np.abs(loop.robot_node.state.q - loop.robot_node.hold) <= T5_THESIS_MAX)
