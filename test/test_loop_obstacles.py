@@ -51,7 +51,7 @@ def scene():
 
 
 def sphere_at(robot, spline, tau):
-    """A 2 cm sphere 3.5 cm above the wrist at time tau of the trajectory."""
+    """Return a 2 cm sphere 3.5 cm above the wrist at time tau of the trajectory."""
     wrist = robot.joint_frames(spline.evaluate(np.array([[tau]]), 0)[0, 0, 0])[1][3]
     return {'type': 'sphere', 'radius': 0.02, 'position': (wrist + [0.0, 0.0, 0.035]).tolist()}
 
@@ -145,6 +145,9 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
         'obstacle': obstacle['position'],
         'splice_s': outcome['replan'].get('splice_s'),
         'stopped': any(r['error_code'] == -3 for r in mine()),
+        'why_stopped': next((r['message'][:160] for r in mine() if r['error_code'] == -3), None),
+        'route_attempt': next((r['replan'].get('route') for r in mine()
+                               if r['error_code'] == -3), None),
         'reached': reached, 'offline': offline,
         'sent': len(messages) - 1,
         'stamps_s': [round((time_to_ns(m.header.stamp) - start_ns) * 1e-9, 3) for m in messages],
@@ -167,7 +170,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
 
 
 def check_trial(trial):
-    """What every trial must show, whatever its outcome."""
+    """Check what every trial must show, whatever its outcome."""
     assert trial['warning_s'] >= 0.5, trial
     assert trial['min_clearance_all_m'] >= 0.0, trial             # no state inside
     assert not trial['rejected'], trial                          # the robot took every one

@@ -32,6 +32,7 @@ class PlanJob:
         self.start_info = start_info
         self.replan_info = replan_info
         self.base_obstacles = None   # the request's own obstacles (None: keep the executing's)
+        self.plain_request = None    # a replan's request before its margins (replanning.py)
         self.key = None
         self.queued_at = self.started_at = None   # set by PlanQueue
         self.cancel = threading.Event()

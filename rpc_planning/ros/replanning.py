@@ -16,7 +16,7 @@ from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_d
 from rpc_planning.core.planning.pipeline import PlanResult
 from rpc_planning.core.planning.regions import make_region
 from rpc_planning.core.planning.braking import BrakeTable, plan_stop
-from rpc_planning.core.planning.replan import clearance_profile, contact_in, \
+from rpc_planning.core.planning.replan import clearance_profile, contact_in, grown, \
     remaining_waypoints, state_at
 from rpc_planning.ros import conversions as conv
 from rpc_planning.ros.plan_queue import PlanJob
@@ -188,10 +188,9 @@ class ReplanningMixin:
             stamp_ns = ex.start_ns + int(round(splice * 1e9))
             request = dict(request, waypoints=remaining_waypoints(
                 self.robot, ex.trajectory, request['waypoints'], splice))
-            job = PlanJob(request, start_state=state_at(ex.trajectory, splice),
-                          stamp_ns=stamp_ns, splice_s=splice, kind='route',
-                          deadline_ns=stamp_ns - int(margin * 1e9), stop=ex,
-                          replan_info=info)
+            job = self._replan_job(request, ex, state_at(ex.trajectory, splice), info,
+                                   stamp_ns=stamp_ns, splice_s=splice, kind='route',
+                                   deadline_ns=stamp_ns - int(margin * 1e9))
             if self.submit(job) is None:   # queue full: the stop already sent runs
                 self._stopped(ex, request, 'the plan queue is full', info)
         else:
@@ -208,9 +207,35 @@ class ReplanningMixin:
             f'a new obstacle blocks the trajectory and {why}: the robot brakes to rest along '
             'its path; planning on from the rest state', request_id=request.get('request_id'))
             .report(), replan=dict(info, needed=True, stopped=True)))
-        self.submit(PlanJob(request, start_state={'q': ex.rest_q, 'derivatives': np.zeros((3, 5))},
-                            stamp_ns=rest_ns, kind='rest', stop=ex,
-                            replan_info=dict(info, after_stop=True)))
+        self.submit(self._replan_job(request, ex, {'q': ex.rest_q,
+                                                   'derivatives': np.zeros((3, 5))},
+                                     dict(info, after_stop=True), stamp_ns=rest_ns,
+                                     kind='rest'))
+
+    def _replan_job(self, request, ex, start_state, info, **kwargs):
+        """
+        Build a route or plan-from-rest job that keeps ``replan_clearance`` from new obstacles.
+
+        The obstacles the executing motion was not first planned against are grown by
+        ``replan_clearance`` (``replan.grown``): the replan keeps that room for the tracking
+        error, as a kept trajectory must; less where the start itself is closer (a stop that
+        could not rest that far), so that it stays outside. ``job.plain_request`` keeps them
+        as they came.
+        """
+        keys = _obstacle_key_list(request['obstacles'])
+        new = [o for o, k in zip(request['obstacles'], keys) if k not in ex.planned]
+        margin = 0.0
+        if new:
+            model = CollisionModel(self.robot, [obstacle_from_dict(o, i)
+                                                for i, o in enumerate(new)])
+            room = float(model.clearance(np.asarray(start_state['q'], float)[None])[0])
+            margin = max(0.0, min(float(self.param('replan_clearance')), room - 1e-3))
+        obstacles = [o if k in ex.planned else grown(o, margin)
+                     for o, k in zip(request['obstacles'], keys)]
+        job = PlanJob(dict(request, obstacles=obstacles), start_state=start_state, stop=ex,
+                      replan_info=dict(info, margin_m=margin), **kwargs)
+        job.plain_request = request
+        return job
 
     def _supersede_replans(self):
         """Drop replans in progress: a new request replaces the executing goal."""
@@ -267,7 +292,7 @@ class ReplanningMixin:
             else:
                 route = {k: report[k] for k in ('status', 'error_code', 'message')}
             route['planning_s'] = report['replan']['planning_s']
-            self._stopped(job.stop, job.request, f"no route from the splice state in time "
+            self._stopped(job.stop, job.plain_request, f"no route from the splice state in time "
                           f"({route['message']})", dict(job.replan_info, route=route))
             return
         if result.ok and result.spline is not None and job.publish:
@@ -276,7 +301,8 @@ class ReplanningMixin:
                 stamp_ns = max(stamp_ns, self.now_ns()
                                + int(float(self.param('rest_start_delay')) * 1e9))
             start_ns = self._send(result.spline, stamp_ns, job.request, kind=job.kind,
-                                  base=job.base_obstacles, msg=msg)
+                                  base=job.base_obstacles, msg=msg,
+                                  checked=(job.plain_request or job.request)['obstacles'])
             report['start_time_ns'] = int(start_ns)
             if replan:
                 report['replan']['stamp_ns'] = int(start_ns)
@@ -297,14 +323,14 @@ class ReplanningMixin:
         self._publish_report(report)
 
     def _send(self, trajectory, stamp_ns, request, kind, base=None, rest_q=None,
-              brake_at=None, msg=None):
+              brake_at=None, msg=None, checked=None):
         """
         Publish a trajectory (a spline or a stop) and remember it as the executing one.
 
         ``stamp_ns`` None (a plan from rest): start at now + rest_start_delay, stamped
         explicitly (not 0, "on arrival"), so the robot and the planner agree on when it
         started, which every later splice relies on. The stamp is taken after the message is
-        built.
+        built. ``checked``: the obstacles it is known to clear (default the request's).
         """
         if msg is None:
             msg = self._message(trajectory, request)
@@ -315,9 +341,12 @@ class ReplanningMixin:
             previous = self.executing
             if base is None:
                 base = previous.base_obstacles if previous is not None else []
+            planned = _obstacle_keys(request.get('obstacles', [])) if kind == 'plan' else \
+                previous.planned if previous is not None else set()
+            checked = request.get('obstacles', []) if checked is None else checked
             self.executing = executing = Executing(
-                trajectory, int(stamp_ns), request, list(base),
-                _obstacle_keys(request.get('obstacles', [])), kind, rest_q, brake_at)
+                trajectory, int(stamp_ns), request, list(base), _obstacle_keys(checked),
+                kind, rest_q, brake_at, planned=planned)
         self.traj_pub.publish(msg)
         if kind != 'stop':
             # Ready before an obstacle comes: a stop then needs one FCL pass and a lookup.
@@ -341,7 +370,9 @@ class Executing:
     What the robot was last sent: ``trajectory`` (duration/evaluate) from ``start_ns``.
 
     ``base_obstacles`` are the request's own (JSON) obstacles, kept through every replan;
-    ``checked`` the keys of the obstacles the trajectory is known to clear. A stop has its
+    ``checked`` the keys of the obstacles the trajectory is known to clear, ``planned`` those
+    the motion's first plan was planned against (replans keep a margin from the others). A
+    stop has its
     ``rest_q`` and ``brake_at`` (its own time at which braking starts).
     """
 
@@ -354,6 +385,7 @@ class Executing:
     rest_q: Optional[np.ndarray] = None
     brake_at: Optional[float] = None
     brakes: object = None       # BrakeTable, computed in the background once sent
+    planned: set = dataclasses.field(default_factory=set)
 
 
 def _obstacle_key_list(obstacles):

@@ -9,8 +9,9 @@ ROS-free; the planner node calls it when the obstacle set changes while a trajec
 * The stop, when the remaining trajectory comes too close, is in ``braking`` (``plan_stop``,
   ``BrakeTable``, ``restart_stop``).
 * :func:`start_from`, :func:`remaining_waypoints` and :func:`state_at` set up the replan
-  (its start state and the waypoints still ahead), :class:`PlanningTimeEstimate` the planning
-  time reserved before a splice.
+  (its start state and the waypoints still ahead), :func:`grown` the margin it keeps from
+  the new obstacles, :class:`PlanningTimeEstimate` the planning time reserved before a
+  splice.
 """
 import numpy as np
 
@@ -228,6 +229,28 @@ def start_from(robot, request, q_now, tolerance):
             waypoints[key] = [head] + [list(p) for p in waypoints[key]]
     out = dict(request, waypoints=waypoints)
     return out, {'q': q_now, 'derivatives': np.zeros((3, 5))}, info
+
+
+def grown(obstacle, margin):
+    """
+    Return an obstacle entry (request dict) grown by ``margin`` [m] on every side.
+
+    Sphere and cylinder radii grow by ``margin``, edges and the cylinder's height by twice
+    it: a superset of the points within ``margin`` of the obstacle.
+    """
+    out = dict(obstacle)
+    if margin <= 0:
+        return out
+    kind = out.get('type')
+    if kind in ('sphere', 'cylinder'):
+        out['radius'] = float(out['radius']) + margin
+    if kind == 'cylinder':
+        out['height'] = float(out['height']) + 2 * margin
+    elif kind == 'cube':
+        out['edge'] = float(out['edge']) + 2 * margin
+    elif kind == 'box':
+        out['size'] = [float(v) + 2 * margin for v in out['size']]
+    return out
 
 
 def remaining_waypoints(robot, trajectory, waypoints, t_from, period=0.01):
