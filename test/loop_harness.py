@@ -35,6 +35,7 @@ def start_loop():
     h.client.create_subscription(String, '/rpc_mock_robot/tracking_error',
                                  lambda m: h.errors.append(json.loads(m.data)), LATCHED)
     h.client.create_subscription(JointState, 'joint_states', h.states.append, 100)
+    h.trajectory_pub = h.client.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
     # Every trajectory with the sim time at which it reached the client.
     h.client.create_subscription(
         JointTrajectory, 'joint_trajectory',

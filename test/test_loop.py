@@ -10,11 +10,14 @@ import json
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Duration
 from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from loop_harness import T5_THESIS_MAX, final_error, place_robot, start_loop
+from loop_harness import T5_THESIS_MAX, final_error, place_robot, start_loop, wait_sim
 from ros_helpers import check_like_jtc, load_scenario, obstacle_markers, wait_for
+from rpc_planning.ros.conversions import ns_to_time
 from rpc_planning.ros.mock_robot_node import HOME
 
 pytestmark = pytest.mark.ros
@@ -98,3 +101,43 @@ def test_far_obstacle_keeps_the_trajectory(loop, robot):
     assert len(loop.received) == n_traj     # nothing new on the wire
     final_error(loop, n_err)
     loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+
+
+def test_a_trajectory_replaces_the_queue_from_its_start_on(loop):
+    """
+    JTC's trajectory replacement on the mock robot: earlier-starting queued ones still run.
+
+    Three hold trajectories at the current reference, stamped 1, 2 and then 1.5 s ahead: the
+    third replaces the second (which starts after it) and keeps the first; both then run.
+    """
+    node = loop.robot_node
+    assert wait_for(lambda: node.active is None and node.pending is None, 60)
+    with node.lock:
+        q = node.hold.tolist()
+        now_ns = node.sim_now_ns()
+    n_rejected = len(node.rejections)
+
+    def hold(ahead_s):
+        msg = JointTrajectory(joint_names=list(node.robot.joint_names))
+        msg.header.stamp = ns_to_time(now_ns + int(ahead_s * 1e9))
+        msg.points = [JointTrajectoryPoint(positions=q, velocities=[0.0] * 5,
+                                           accelerations=[0.0] * 5,
+                                           time_from_start=Duration(sec=0, nanosec=k))
+                      for k in (0, 200_000_000)]
+        return msg
+
+    def starts():
+        with node.lock:
+            return [round((e['stamp'] - now_ns) * 1e-9, 3) for e in node.upcoming]
+
+    n_err = len(loop.errors)
+    for ahead, queued in ((1.0, [1.0]), (2.0, [1.0, 2.0]), (1.5, [1.0, 1.5])):
+        loop.trajectory_pub.publish(hold(ahead))
+        assert wait_for(lambda: starts() == queued, 10), (starts(), node.rejections[-1:])
+    assert len(node.rejections) == n_rejected
+    # Both run in turn: the first, then the one that replaced the second.
+    assert wait_sim(loop, now_ns + int(1.9e9))
+    assert wait_for(lambda: len(loop.errors) >= n_err + 2, 10)
+    ran = [(round((e['start_stamp_ns'] - now_ns) * 1e-9, 3), e['preempted'])
+           for e in loop.errors[n_err:]]
+    assert ran == [(1.0, False), (1.5, False)], ran

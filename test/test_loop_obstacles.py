@@ -15,11 +15,12 @@ import json
 
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from loop_harness import T5_THESIS_MAX, old_spline, place_robot, splice_jumps, start_loop, \
-    wait_sim
+from loop_harness import T5_THESIS_MAX, TIME_SCALE, old_spline, place_robot, splice_jumps, \
+    start_loop, wait_sim
 from ros_helpers import load_scenario, obstacle_markers, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
@@ -201,15 +202,22 @@ def test_reaction_latency_summary(loop):
 
 def test_route_spliced_onto_the_executing_trajectory(loop, robot):
     """
-    With time to plan before the braking point, a route takes over from the splice state.
+    With time to plan before the stop comes to rest, a route takes over from the splice state.
 
     The sphere comes before the motion starts, far ahead (1.1 s into the trajectory): the
-    stop sent at once is replaced from the splice on, before it brakes, by a route around
-    the sphere and the cube, continuous in position and velocity.
+    stop sent at once is replaced from the splice on by a route around the sphere and the
+    cube, continuous in position and velocity. Whether a route makes it is planning time
+    against the stop's duration, both in sim time: the robot runs at half real time here, so
+    that a loaded machine (a route plan took 0.58 s wall at a load average of 9) still
+    leaves the planner its time; the ten trials above run at ``TIME_SCALE``.
     """
     if not loop.planner.planning_time.replan_samples:
         run_trial(loop, robot, 'prime', 0.1)   # one reaction measured: the replan estimate
-    trial = run_trial(loop, robot, 'route', -0.25, tau=1.1)
+    loop.robot_node.set_parameters([Parameter('time_scale', value=0.5)])
+    try:
+        trial = run_trial(loop, robot, 'route', -0.25, tau=1.1)
+    finally:
+        loop.robot_node.set_parameters([Parameter('time_scale', value=TIME_SCALE)])
     RESULTS['route trial'] = trial
     check_trial(trial)
     assert trial['outcome'] == 'route' and trial['outcome_status'] == 'OK', trial

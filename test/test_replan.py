@@ -104,6 +104,25 @@ def test_capsule_bound_never_exceeds_fcl(robot):
         assert np.all(bound <= exact + 1e-9)
 
 
+def test_grown_obstacles_keep_the_margin(robot, rng):
+    """A grown obstacle is at least ``margin`` closer than the original (FCL, the links)."""
+    lower, upper = robot.joint_limits
+    q = rng.uniform(lower, upper, size=(200, 5))
+    margin = 0.01
+    for entry in ({'type': 'sphere', 'radius': 0.05}, {'type': 'cube', 'edge': 0.08},
+                  {'type': 'box', 'size': [0.05, 0.1, 0.2]},
+                  {'type': 'cylinder', 'radius': 0.04, 'height': 0.2}):
+        entry = dict(entry, position=rng.uniform(-0.3, 0.3, 3).tolist())
+        plain = CollisionModel(robot, [obstacle_from_dict(entry)]).clearance(q)
+        bigger = CollisionModel(robot, [obstacle_from_dict(rp.grown(entry, margin))]).clearance(q)
+        far = plain > 0.005
+        assert np.all(bigger[far] <= plain[far] - margin + 1e-5), entry['type']  # FCL's tolerance
+        if entry['type'] == 'sphere':   # exactly the margin closer
+            np.testing.assert_allclose(bigger[far], plain[far] - margin, atol=1e-5)
+    assert rp.grown({'type': 'sphere', 'radius': 0.02, 'position': [0, 0, 0]}, 0.0)['radius'] \
+        == 0.02
+
+
 def test_remaining_waypoints_drop_passed_via_points(robot):
     q = np.array([[0.0, 0.25, 0.1, -np.pi / 2, 0.0], [0.3, 0.25, 0.1, -np.pi / 2, 0.0],
                   [0.6, 0.30, 0.1, -np.pi / 2, 0.0]])

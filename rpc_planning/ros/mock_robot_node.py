@@ -10,6 +10,7 @@ one is logged and its reason published as JSON on ``~/trajectory_rejected``, and
 holds its position. If the simulation thread fails, the node logs it, publishes a JSON fault on
 ``~/fault`` (latched) and exits with status 1, so a supervisor sees it.
 """
+import collections
 import json
 import threading
 import time
@@ -17,7 +18,7 @@ import traceback
 from typing import Any
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -56,7 +57,8 @@ class MockRobotNode(Node):
         self.declare_parameter('initial_configuration', HOME, ParameterDescriptor(
             description='initial joint positions [theta1, d2, d3, theta4, theta5]'))
         self.declare_parameter('time_scale', 1.0, ParameterDescriptor(
-            description='sim seconds per wall second (> 1: faster than real time)',
+            description='sim seconds per wall second (> 1: faster than real time); may be '
+            'changed while running',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)]))
         self.declare_parameter('use_sim_clock', False, ParameterDescriptor(
             description='publish /clock with the simulation time'))
@@ -96,45 +98,64 @@ class MockRobotNode(Node):
         self.exit_code = 0
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) \
             if self.get_parameter('use_sim_clock').value else None
-        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
-                                 LATCHED)
+        # Trajectories are taken by the simulation thread at its next step: a callback that
+        # waited for ``lock`` starved under load (behind real time, the simulation thread
+        # takes it again at once; a stop then arrived 0.48 s late).
+        self.inbox: collections.deque = collections.deque()
+        self.create_subscription(JointTrajectory, 'joint_trajectory', self._enqueue, LATCHED)
         self.rejections: list = []
+        self.time_scale = float(self.get_parameter('time_scale').value)
+        self.add_on_set_parameters_callback(self._on_parameters)
         self.running = True
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
+
+    def _on_parameters(self, params):
+        for param in params:
+            if param.name == 'time_scale':   # taken by the simulation thread at its next step
+                self.time_scale = float(param.value)
+        return SetParametersResult(successful=True)
 
     def sim_now_ns(self):
         return self.epoch_ns + int(self.state.t * 1e9)
 
     # ------------------------------------------------------------------ input
+    def _enqueue(self, msg):
+        self.inbox.append(msg)
+
     def _on_trajectory(self, msg):
+        """Validate and queue a trajectory now (the simulation thread does it for the topic)."""
         with self.lock:
-            now_ns = self.sim_now_ns()
-            try:
-                start, t, q, qd, qdd, effort = validate_trajectory(
-                    msg, self.robot.joint_names, now_ns, self.jtc_limits)
-                start_s = self.state.t if start is None else (start - self.epoch_ns) * 1e-9
-                # The start is checked against the reference the robot will have when the
-                # trajectory begins (now, or the active trajectory at a future stamp).
-                q_now, qd_now, qdd_now, _ = self.reference_at(start_s)
-                check_start(t[0], q[0], q_now, self.start_tolerance, self.jtc_limits,
-                            self.robot.joint_names)
-            except TrajectoryRejected as exc:
-                self._reject(exc, now_ns)
-                return
-            if t[0] > 0:
-                # Like joint_trajectory_controller: start from where the reference is now.
-                t = np.r_[0.0, t]
-                q, qd, qdd = np.vstack((q_now, q)), np.vstack((qd_now, qd)), \
-                    np.vstack((qdd_now, qdd))
-                effort = None if effort is None else np.vstack((effort[:1], effort))
-            if len(t) == 1:
-                # A single point at t = 0 within start_tolerance: hold it (JTC does the same).
-                t, q = np.array([0.0, 1e-3]), np.vstack((q, q))
-                qd = qdd = np.zeros_like(q)
-                effort = None if effort is None else np.vstack((effort, effort))
-            ref = sim.Reference(t, q, qd, qdd, effort)
-            self._replace_from({'start_s': start_s, 'ref': ref, 'stamp': start})
+            self._take(msg)
+
+    def _take(self, msg):
+        """Validate and queue a trajectory; the caller holds ``lock``."""
+        now_ns = self.sim_now_ns()
+        try:
+            start, t, q, qd, qdd, effort = validate_trajectory(
+                msg, self.robot.joint_names, now_ns, self.jtc_limits)
+            start_s = self.state.t if start is None else (start - self.epoch_ns) * 1e-9
+            # The start is checked against the reference the robot will have when the
+            # trajectory begins (now, or the active trajectory at a future stamp).
+            q_now, qd_now, qdd_now, _ = self.reference_at(start_s)
+            check_start(t[0], q[0], q_now, self.start_tolerance, self.jtc_limits,
+                        self.robot.joint_names)
+        except TrajectoryRejected as exc:
+            self._reject(exc, now_ns)
+            return
+        if t[0] > 0:
+            # Like joint_trajectory_controller: start from where the reference is now.
+            t = np.r_[0.0, t]
+            q, qd, qdd = np.vstack((q_now, q)), np.vstack((qd_now, qd)), \
+                np.vstack((qdd_now, qdd))
+            effort = None if effort is None else np.vstack((effort[:1], effort))
+        if len(t) == 1:
+            # A single point at t = 0 within start_tolerance: hold it (JTC does the same).
+            t, q = np.array([0.0, 1e-3]), np.vstack((q, q))
+            qd = qdd = np.zeros_like(q)
+            effort = None if effort is None else np.vstack((effort, effort))
+        ref = sim.Reference(t, q, qd, qdd, effort)
+        self._replace_from({'start_s': start_s, 'ref': ref, 'stamp': start})
 
     @property
     def pending(self):
@@ -188,12 +209,13 @@ class MockRobotNode(Node):
         dt = 1.0 / float(self.get_parameter('control_rate').value)
         publish_every = max(1, int(round(float(self.get_parameter('control_rate').value)
                                          / float(self.get_parameter('publish_rate').value))))
-        scale = float(self.get_parameter('time_scale').value)
-        wall0 = time.monotonic()
+        scale, sim0, wall0 = self.time_scale, self.state.t, time.monotonic()
         k = 0
         try:
             while self.running:
                 with self.lock:
+                    while self.inbox:
+                        self._take(self.inbox.popleft())
                     self._control_step(dt)
                     if not (np.all(np.isfinite(self.state.q)) and
                             np.all(np.isfinite(self.state.qd))):
@@ -204,7 +226,9 @@ class MockRobotNode(Node):
                         self._publish_state()
                     if k % (publish_every * 5) == 0:
                         self._publish_markers()
-                ahead = self.state.t / scale - (time.monotonic() - wall0)
+                if self.time_scale != scale:   # re-anchored: sim time stays continuous
+                    scale, sim0, wall0 = self.time_scale, self.state.t, time.monotonic()
+                ahead = (self.state.t - sim0) / scale - (time.monotonic() - wall0)
                 if ahead > 0.002:
                     time.sleep(ahead)
                 elif ahead < -0.05:

@@ -72,6 +72,8 @@ class PlannerNode(ReplanningMixin, Node):
         self.clock_offset_ns = 0              # robot's clock ahead of ours (now_ns)
         self._offsets: Deque[int] = collections.deque(maxlen=20)
         self.reactions: Deque[float] = collections.deque(maxlen=5)   # stop compute times [s]
+        self.reaction_done = threading.Event()  # clear while a reaction is computed
+        self.reaction_done.set()
         self._lock = threading.Lock()
         self.queue = PlanQueue(self._run, workers=int(self.param('max_concurrent_plans')),
                                max_pending=int(self.param('max_queued_requests')))
@@ -262,9 +264,17 @@ class PlannerNode(ReplanningMixin, Node):
         That is the node's clock plus how far the latest joint_states stamps were ahead of it
         (or behind it): under load the node's /clock lags the robot's, and a simulated robot
         without /clock drifts from the wall clock. Stamps and splices must be in the robot's
-        time, the time its controller reads them in.
+        time, the time its controller reads them in. On ``/clock`` (``use_sim_time``) it is
+        the later of the clock and the latest joint_states stamp, both the robot's: the
+        largest offset of a window ran up to 0.3 s ahead when /clock came in bursts, and a
+        "now" ahead of the robot delays every stop by as much (one behind only uses up
+        ``reaction_margin``).
         """
-        return self.get_clock().now().nanoseconds + self.clock_offset_ns
+        clock_ns = self.get_clock().now().nanoseconds
+        if self.get_clock().ros_time_is_active:
+            state = self.joint_state
+            return max(clock_ns, state[1] if state is not None else 0)
+        return clock_ns + self.clock_offset_ns
 
     def submit(self, job, key=('service', None)):
         """

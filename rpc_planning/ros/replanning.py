@@ -3,12 +3,10 @@ Replanning of the ``rpc_planner`` node: keep, re-route or stop after an obstacle
 
 ``ReplanningMixin`` holds the part of ``PlannerNode`` that reacts to a changed scene (the
 stop, the route from a splice state, the plan from rest) and publishes what the robot is
-sent; ``Executing`` is what it was last sent. Split from ``planner_node`` (issue #11).
+sent; ``Executing`` (``executing.py``) is what it was last sent. Split from ``planner_node``
+(issue #11).
 """
-import dataclasses
-import json
 import threading
-from typing import Optional
 
 import numpy as np
 from rpc_planning.core.errors import Status
@@ -19,6 +17,8 @@ from rpc_planning.core.planning.braking import BrakeTable, plan_stop
 from rpc_planning.core.planning.replan import clearance_profile, contact_in, grown, \
     remaining_waypoints, state_at
 from rpc_planning.ros import conversions as conv
+from rpc_planning.ros.executing import Executing, merge_obstacles, obstacle_key_list, \
+    obstacle_keys
 from rpc_planning.ros.plan_queue import PlanJob
 
 
@@ -30,9 +30,9 @@ class ReplanningMixin:
     -----
     It uses a ``PlannerNode``'s attributes and methods: ``robot``, ``param()``,
     ``now_ns()``, ``queue``, ``executing``, ``obstacles``, ``scene_version``, ``_lock``,
-    ``planning_time``, ``reactions``, ``traj_pub``, ``path_pub``, ``markers_pub``,
-    ``submit()``, ``unreadable_obstacles()``, ``_publish_report()`` and the ``Node``'s
-    ``get_clock()`` and ``get_logger()``.
+    ``planning_time``, ``reactions``, ``reaction_done``, ``traj_pub``, ``path_pub``,
+    ``markers_pub``, ``submit()``, ``unreadable_obstacles()``, ``_publish_report()`` and
+    the ``Node``'s ``get_clock()`` and ``get_logger()``.
 
     """
 
@@ -43,15 +43,26 @@ class ReplanningMixin:
         1. The remaining trajectory is checked against the obstacles it was not planned
            against (FCL, the links' geometry, on the published grid). Clear: it is kept and
            a report says no replan was needed.
-        2. Otherwise a stop is published at once (``now + reaction_margin``): the old
-           trajectory unchanged up to the latest braking point, then braking to rest along
-           the same path within the limits, ``replan_clearance`` before the first contact.
-        3. If a route can be planned before that braking point (the splice is ``now +
-           reaction_margin + planning time``, from the measured planning times), it is planned
-           from the state there and, if it is on the wire in time, it replaces the stop from
-           the splice on. If not, the robot stops (report MOTION_PLAN_INVALIDATED_BY_
+        2. Otherwise a stop is published at once (``_plan_stop``): the old trajectory
+           unchanged up to the latest braking point, then braking to rest along the same
+           path within the limits, ``stop_clearance`` (at least ``replan_clearance``) before
+           the first contact.
+        3. If a route can be on the wire before the stop rests (the splice is ``now +
+           reaction_margin`` + the measured replan times, ``_continue``), it is planned from
+           the state there and, if it is on the wire in time, it replaces the stop from the
+           splice on. If not, the robot stops (report MOTION_PLAN_INVALIDATED_BY_
            ENVIRONMENT_CHANGE) and a plan from the rest state follows.
+
+        Background brake tables wait while this runs (``reaction_done``).
         """
+        self.reaction_done.clear()
+        try:
+            self._react()
+        finally:
+            self.reaction_done.set()
+
+    def _react(self):
+        """Carry out ``_maybe_replan``."""
         self._supersede_replans()
         with self._lock:
             ex = self.executing
@@ -67,11 +78,11 @@ class ReplanningMixin:
         duration = float(ex.trajectory.duration[0])
         if elapsed >= duration and ex.kind != 'stop':
             return   # done: the next request plans from the current state
-        request = dict(ex.request, obstacles=_merge_obstacles(ex.base_obstacles,
+        request = dict(ex.request, obstacles=merge_obstacles(ex.base_obstacles,
                                                              list(self.obstacles.values())))
         request['options'] = dict(ex.request['options'])
-        keys = _obstacle_keys(request['obstacles'])
-        added = [o for o, k in zip(request['obstacles'], _obstacle_key_list(request['obstacles']))
+        keys = obstacle_keys(request['obstacles'])
+        added = [o for o, k in zip(request['obstacles'], obstacle_key_list(request['obstacles']))
                  if k not in ex.checked]
         period = float(request['options'].get('sample_period', 0.01))
         margin = float(self.param('reaction_margin'))
@@ -222,7 +233,7 @@ class ReplanningMixin:
         could not rest that far), so that it stays outside. ``job.plain_request`` keeps them
         as they came.
         """
-        keys = _obstacle_key_list(request['obstacles'])
+        keys = obstacle_key_list(request['obstacles'])
         new = [o for o, k in zip(request['obstacles'], keys) if k not in ex.planned]
         margin = 0.0
         if new:
@@ -302,7 +313,7 @@ class ReplanningMixin:
                                + int(float(self.param('rest_start_delay')) * 1e9))
             start_ns = self._send(result.spline, stamp_ns, job.request, kind=job.kind,
                                   base=job.base_obstacles, msg=msg,
-                                  checked=(job.plain_request or job.request)['obstacles'])
+                                  checked=(job.plain_request or job.request).get('obstacles', []))
             report['start_time_ns'] = int(start_ns)
             if replan:
                 report['replan']['stamp_ns'] = int(start_ns)
@@ -341,11 +352,11 @@ class ReplanningMixin:
             previous = self.executing
             if base is None:
                 base = previous.base_obstacles if previous is not None else []
-            planned = _obstacle_keys(request.get('obstacles', [])) if kind == 'plan' else \
+            planned = obstacle_keys(request.get('obstacles', [])) if kind == 'plan' else \
                 previous.planned if previous is not None else set()
             checked = request.get('obstacles', []) if checked is None else checked
             self.executing = executing = Executing(
-                trajectory, int(stamp_ns), request, list(base), _obstacle_keys(checked),
+                trajectory, int(stamp_ns), request, list(base), obstacle_keys(checked),
                 kind, rest_q, brake_at, planned=planned)
         self.traj_pub.publish(msg)
         if kind != 'stop':
@@ -355,53 +366,11 @@ class ReplanningMixin:
 
     def _brake_table(self, executing):
         try:
-            executing.brakes = BrakeTable(self.robot, executing.trajectory)
+            executing.brakes = BrakeTable(self.robot, executing.trajectory,
+                                          pause=lambda: self.reaction_done.wait(1.0))
         except Exception as exc:   # the exact search still works without the table
             self.get_logger().warning(f'brake table failed: {exc!r}')
 
     def _message(self, trajectory, request):
         period = float(request['options'].get('sample_period', 0.01))
         return conv.trajectory_message(self.robot, trajectory, period)
-
-
-@dataclasses.dataclass
-class Executing:
-    """
-    What the robot was last sent: ``trajectory`` (duration/evaluate) from ``start_ns``.
-
-    ``base_obstacles`` are the request's own (JSON) obstacles, kept through every replan;
-    ``checked`` the keys of the obstacles the trajectory is known to clear, ``planned`` those
-    the motion's first plan was planned against (replans keep a margin from the others). A
-    stop has its
-    ``rest_q`` and ``brake_at`` (its own time at which braking starts).
-    """
-
-    trajectory: object
-    start_ns: int
-    request: dict
-    base_obstacles: list
-    checked: set
-    kind: str = 'plan'
-    rest_q: Optional[np.ndarray] = None
-    brake_at: Optional[float] = None
-    brakes: object = None       # BrakeTable, computed in the background once sent
-    planned: set = dataclasses.field(default_factory=set)
-
-
-def _obstacle_key_list(obstacles):
-    return [json.dumps(o, sort_keys=True) for o in obstacles]
-
-
-def _obstacle_keys(obstacles):
-    return set(_obstacle_key_list(obstacles))
-
-
-def _merge_obstacles(base, topic):
-    """Return the request's own obstacles then the topic's, without duplicates."""
-    out, seen = [], set()
-    for obstacle in list(base) + list(topic):
-        key = json.dumps(obstacle, sort_keys=True)
-        if key not in seen:
-            seen.add(key)
-            out.append(obstacle)
-    return out

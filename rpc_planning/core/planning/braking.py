@@ -260,12 +260,17 @@ class BrakeTable:
     Shortest braking times along a trajectory, computed once, looked up when it matters.
 
     ``at(tau)`` is the larger of the two neighbouring grid values (braking times vary
-    slowly); :func:`plan_stop` re-checks its choice exactly.
+    slowly); :func:`plan_stop` re-checks its choice exactly. ``pause()``, when given, is
+    called before each grid point (the node waits there while it reacts to an obstacle).
     """
 
-    def __init__(self, robot, spline, step=0.05):
+    def __init__(self, robot, spline, step=0.05, pause=None):
         self.taus = grid(0.0, float(spline.duration[0]), step)
-        values = [shortest_brake(robot, spline, float(tau)) for tau in self.taus]
+        values = []
+        for tau in self.taus:
+            if pause is not None:
+                pause()   # lets a reaction in progress have the CPU (the GIL) to itself
+            values.append(shortest_brake(robot, spline, float(tau)))
         self.values = np.array([np.inf if v is None else v for v in values])
 
     def at(self, tau):
