@@ -346,7 +346,7 @@ class PlannerNode(ReplanningMixin, Node):
                                                    and self.now_ns() > deadline)
                 result = plan(job.request, self.robot, should_stop=should_stop,
                               start_state=job.start_state)
-                if not job.cancel.is_set():
+                if result.ok and not job.cancel.is_set():   # a failure bounds no route
                     self.planning_time.add((self.now_ns() - started_ns) * 1e-9, job.kind)
         except Exception as exc:   # never let the worker die silently
             result = PlanResult(Status.PLANNING_FAILED, f'internal error: {exc!r}',

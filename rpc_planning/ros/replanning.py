@@ -22,6 +22,10 @@ from rpc_planning.ros.executing import Executing, merge_obstacles, obstacle_key_
 from rpc_planning.ros.plan_queue import PlanJob
 
 
+REST_ATTEMPTS = 3   # plans from rest tried (each with the next seed) before the report
+RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED, Status.TIMED_OUT)
+
+
 class ReplanningMixin:
     """
     The replanning half of ``PlannerNode``: a mixin, not a node of its own.
@@ -248,6 +252,28 @@ class ReplanningMixin:
         job.plain_request = request
         return job
 
+    def _retry_rest(self, job, result):
+        """
+        Queue the plan from rest again, with the next seed, after a failure a seed can change.
+
+        The robot waits at rest, so time is not what limits this plan: a failed optimiser run
+        (a dense re-check by a few mm or a little jerk, a local optimum in collision) is
+        retried up to ``REST_ATTEMPTS`` times in all. Returns whether a retry was queued.
+        """
+        attempt = int((job.replan_info or {}).get('attempt', 1))
+        if result.ok or result.status not in RETRIED or attempt >= REST_ATTEMPTS:
+            return False
+        options = dict(job.request['options'])
+        options['seed'] = int(options.get('seed', 0)) + attempt
+        retry = PlanJob(dict(job.request, options=options), start_state=job.start_state,
+                        stamp_ns=job.stamp_ns, kind='rest', stop=job.stop,
+                        replan_info=dict(job.replan_info or {}, attempt=attempt + 1))
+        retry.plain_request, retry.base_obstacles = job.plain_request, job.base_obstacles
+        self.get_logger().info(f'plan from rest failed ({result.status.name}: '
+                               f'{result.message[:80]}); attempt {attempt + 1} of '
+                               f'{REST_ATTEMPTS} with seed {options["seed"]}')
+        return self.submit(retry) is not None
+
     def _supersede_replans(self):
         """Drop replans in progress: a new request replaces the executing goal."""
         with self._lock:
@@ -292,6 +318,8 @@ class ReplanningMixin:
             outdated = replan and job.scene_version != self.scene_version
         if outdated or (replan and job.cancel.is_set()):
             return   # the obstacles changed again: the newer reaction takes over
+        if job.kind == 'rest' and self._retry_rest(job, result):
+            return   # its report comes with the next attempt
         msg = None
         if result.ok and result.spline is not None and job.publish:
             msg = self._message(result.spline, job.request)   # before the deadline check
