@@ -112,7 +112,11 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
     else:
         assert wait_for(lambda: h.robot_node.active is None and h.robot_node.pending is None,
                         30)
-    # Measured joint states against the new sphere and the request's own cube (FCL).
+    # Measured joint states against the new sphere and the request's own cube (FCL), up to
+    # the robot's time now.
+    now_ns = h.robot_node.sim_now_ns()
+    assert wait_for(lambda: h.states[states_from:] and time_to_ns(
+        h.states[-1].header.stamp) >= now_ns, 10), 'joint_states did not arrive'
     after = [m for m in h.states[states_from:] if time_to_ns(m.header.stamp) >= start_ns]
     measured = np.array([list(m.position) for m in after])
     every = CollisionModel(robot, [obstacle_from_dict(obstacle)]
