@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
@@ -45,21 +46,36 @@ def test_on_sim_time(loop):
     assert abs(loop.robot_node.sim_now_ns() - loop.planner.now_ns()) < 0.5e9
 
 
-def test_t5_from_home_runs_to_the_end_within_table_6_17(loop, robot):
+@pytest.mark.parametrize('feed_forward', [True, False], ids=['effort', 'model'])
+def test_t5_from_home_runs_to_the_end_within_table_6_17(loop, robot, feed_forward):
     """
     Run T5 on plan_request from a fresh start at home.
 
     The transfer to T5's first key point is prepended in the same trajectory, and the
-    tracking errors stay within Table 6.17.
+    tracking errors stay within Table 6.17, with the effort feed-forward (the robot's
+    default) and with the model law (``effort_feed_forward`` false; the robot is put back
+    at rest at home first).
     """
+    node = loop.robot_node
+    node.set_parameters([Parameter('effort_feed_forward', value=feed_forward)])
+    if not feed_forward:
+        place_robot(loop, HOME)
+    try:
+        run_t5_from_home(loop, robot, 'effort feed-forward' if feed_forward else 'model law')
+    finally:
+        node.set_parameters([Parameter('effort_feed_forward', value=True)])
+
+
+def run_t5_from_home(loop, robot, law):
     with loop.robot_node.lock:
         np.testing.assert_allclose(loop.robot_node.state.q, HOME, atol=1e-3)
+    rid = f't5-from-home-{law}'
     request = load_scenario('t5')
-    request['request_id'] = 't5-from-home'
+    request['request_id'] = rid
     n_err, n_traj = len(loop.errors), len(loop.received)
     loop.request_pub.publish(String(data=json.dumps(request)))
-    assert wait_for(lambda: any(r.get('request_id') == 't5-from-home' for r in loop.reports), 60)
-    report = [r for r in loop.reports if r.get('request_id') == 't5-from-home'][-1]
+    assert wait_for(lambda: any(r.get('request_id') == rid for r in loop.reports), 60)
+    report = [r for r in loop.reports if r.get('request_id') == rid][-1]
     assert report['status'] == 'OK', report['message']
     assert report['start']['mode'] == 'current' and report['start']['transfer']
     assert max(report['start']['distance']) == pytest.approx(np.pi / 2, abs=2e-3)   # theta5
@@ -75,8 +91,9 @@ def test_t5_from_home_runs_to_the_end_within_table_6_17(loop, robot):
     assert len(times) == len(request['waypoints']['joint']) + 1
     error = final_error(loop, n_err)
     assert error['duration_s'] == pytest.approx(t[-1], abs=0.01)
-    RESULTS['t5 from home max_abs_error'] = np.round(error['max_abs_error'], 5).tolist()
-    RESULTS['t5 from home mean_abs_error'] = np.round(error['mean_abs_error'], 5).tolist()
+    RESULTS[f't5 from home, {law}, max_abs_error'] = np.round(error['max_abs_error'], 5).tolist()
+    RESULTS[f't5 from home, {law}, mean_abs_error'] = np.round(error['mean_abs_error'],
+                                                              5).tolist()
     assert np.all(np.array(error['max_abs_error']) <= T5_THESIS_MAX), error
 
 

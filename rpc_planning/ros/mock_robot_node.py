@@ -70,6 +70,9 @@ class MockRobotNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)]))
         self.declare_parameter('max_points', MAX_POINTS, ParameterDescriptor(
             description='longest trajectory accepted [points]'))
+        self.declare_parameter('effort_feed_forward', True, ParameterDescriptor(
+            description="the control law uses the trajectory's effort (planned torques) when "
+            'present; false: the model terms (docs/simulator.md)'))
         self.robot = RpcRobot.from_config()
         self.jtc_limits = JtcLimits.of_robot(
             self.robot, margin=float(self.get_parameter('limit_margin').value),
@@ -81,7 +84,9 @@ class MockRobotNode(Node):
         friction = self.get_parameter('friction').value
         self.sim = sim.Simulator(self.robot, sim.SimConfig(
             friction=friction, pressure_dynamics=self.get_parameter('pressure_dynamics').value))
-        self.controller = sim.Controller(self.robot, friction_compensation=friction)
+        self.controller = sim.Controller(
+            self.robot, friction_compensation=friction,
+            use_effort=bool(self.get_parameter('effort_feed_forward').value))
         q0 = np.asarray(self.get_parameter('initial_configuration').value, dtype=float)
         self.state = self.sim.initial_state(q0)
         self.hold = q0.copy()
@@ -114,6 +119,8 @@ class MockRobotNode(Node):
         for param in params:
             if param.name == 'time_scale':   # taken by the simulation thread at its next step
                 self.time_scale = float(param.value)
+            elif param.name == 'effort_feed_forward':
+                self.controller.use_effort = bool(param.value)
         return SetParametersResult(successful=True)
 
     def sim_now_ns(self):
