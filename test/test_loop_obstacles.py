@@ -44,6 +44,23 @@ def loop():
     h.close()
     for key, value in RESULTS.items():
         print(f'[test_loop_obstacles] {key}: {value}')
+    print(markdown_table(RESULTS.get('obstacle trials', []) + [
+        RESULTS[k] for k in ('route trial', 'stop trial') if k in RESULTS]))
+
+
+def markdown_table(trials):
+    """Return the trials as the latency table of docs/loop.md (sim s, m)."""
+    rows = ['| trial | delay | warning | latency | latency / warning | heard | stop computed '
+            '| outcome | rest attempts | min clearance sphere | min clearance all | goal |',
+            '|---' * 12 + '|']
+    for t in trials:
+        rows.append(f"| {t['rid']} | {t['delay_s']:.3f} | {t['warning_s']:.3f} | "
+                    f"{t['latency_s']:.3f} | {t['latency_s'] / t['warning_s']:.2f} | "
+                    f"{t['heard_s']} | {t['computed_s']} | {t['outcome']} "
+                    f"({t['outcome_status']}) | {t['attempts']} | {t['min_clearance_m']:.4f} | "
+                    f"{t['min_clearance_all_m']:.4f} | "
+                    f"{'reached' if t['reached'] else 'no route'} |")
+    return '\n'.join(rows)
 
 
 def scene():
@@ -147,6 +164,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
         'estimate_s': None if reaction is None else reaction.get('planning_estimate_s'),
         'braking_at_s': None if reaction is None else reaction['stop']['braking_at_s'],
         'outcome': outcome['replan']['kind'], 'outcome_status': outcome['status'],
+        'attempts': outcome['replan'].get('attempt', 1),
         'outcome_message': outcome['message'][:120],
         'reports': [(r.get('replan', {}).get('kind'), r['status']) for r in mine()],
         'obstacle': obstacle['position'],
