@@ -158,3 +158,39 @@ def test_a_trajectory_replaces_the_queue_from_its_start_on(loop):
     ran = [(round((e['start_stamp_ns'] - now_ns) * 1e-9, 3), e['preempted'])
            for e in loop.errors[n_err:]]
     assert ran == [(1.0, False), (1.5, False)], ran
+
+
+def test_a_failed_plan_from_rest_is_retried_with_the_next_seed():
+    """Up to REST_ATTEMPTS plans from rest, each with the next seed; none for a goal inside."""
+    from rpc_planning.core.errors import Status
+    from rpc_planning.core.planning.pipeline import PlanResult
+    from rpc_planning.ros import replanning
+    from rpc_planning.ros.plan_queue import PlanJob
+
+    class Logger:
+        def info(self, text):
+            pass
+
+    class Node(replanning.ReplanningMixin):
+        def __init__(self):
+            self.submitted = []
+
+        def submit(self, job):
+            self.submitted.append(job)
+            return job
+
+        def get_logger(self):
+            return Logger()
+
+    node = Node()
+    job = PlanJob({'options': {'seed': 7}, 'obstacles': []}, start_state={'q': HOME},
+                  stamp_ns=5, kind='rest', replan_info={'after_stop': True})
+    failed = PlanResult(Status.INFEASIBLE, 'no trajectory')
+    seeds = []
+    while node._retry_rest(job, failed):
+        job = node.submitted[-1]
+        assert job.kind == 'rest' and job.stamp_ns == 5 and job.replan_info['after_stop']
+        seeds.append((job.request['options']['seed'], job.replan_info['attempt']))
+    assert seeds == [(8, 2), (9, 3)] and replanning.REST_ATTEMPTS == 3
+    assert not Node()._retry_rest(job, PlanResult(Status.GOAL_IN_COLLISION, 'goal'))
+    assert not Node()._retry_rest(job, PlanResult(Status.OK, 'planned'))

@@ -264,7 +264,7 @@ class ReplanningMixin:
         if result.ok or result.status not in RETRIED or attempt >= REST_ATTEMPTS:
             return False
         options = dict(job.request['options'])
-        options['seed'] = int(options.get('seed', 0)) + attempt
+        options['seed'] = int(options.get('seed', 0)) + 1
         retry = PlanJob(dict(job.request, options=options), start_state=job.start_state,
                         stamp_ns=job.stamp_ns, kind='rest', stop=job.stop,
                         replan_info=dict(job.replan_info or {}, attempt=attempt + 1))
