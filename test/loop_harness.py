@@ -29,7 +29,8 @@ def start_loop():
         lambda ctx: PlannerNode(context=ctx, parameter_overrides=[
             Parameter('use_sim_time', value=True)]),
         lambda ctx: MockRobotNode(context=ctx, parameter_overrides=[
-            Parameter('time_scale', value=TIME_SCALE), Parameter('use_sim_clock', value=True)]))
+            Parameter('time_scale', value=TIME_SCALE), Parameter('use_sim_clock', value=True),
+            Parameter('markers_rate', value=0.0)]))   # for RViz only; 2 ms each
     h.planner, h.robot_node = h.nodes
     h.errors, h.states, h.received = [], [], []
     h.client.create_subscription(String, '/rpc_mock_robot/tracking_error',

@@ -50,6 +50,9 @@ class MockRobotNode(Node):
             description='controller and plant rate [Hz]', floating_point_range=[rate]))
         self.declare_parameter('publish_rate', 100.0, ParameterDescriptor(
             description='joint_states rate [Hz] (sim time)', floating_point_range=[rate]))
+        self.declare_parameter('markers_rate', 20.0, ParameterDescriptor(
+            description='~/markers rate [Hz] (sim time); 0: none (each costs about 2 ms)',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0)]))
         self.declare_parameter('friction', True, ParameterDescriptor(
             description='LuGre friction in the plant (and its compensation)'))
         self.declare_parameter('pressure_dynamics', False, ParameterDescriptor(
@@ -216,6 +219,9 @@ class MockRobotNode(Node):
         dt = 1.0 / float(self.get_parameter('control_rate').value)
         publish_every = max(1, int(round(float(self.get_parameter('control_rate').value)
                                          / float(self.get_parameter('publish_rate').value))))
+        markers_rate = float(self.get_parameter('markers_rate').value)
+        markers_every = max(1, int(round(float(self.get_parameter('control_rate').value)
+                                         / markers_rate))) if markers_rate > 0 else 0
         scale, sim0, wall0 = self.time_scale, self.state.t, time.monotonic()
         k = 0
         try:
@@ -231,7 +237,7 @@ class MockRobotNode(Node):
                     k += 1
                     if k % publish_every == 0:
                         self._publish_state()
-                    if k % (publish_every * 5) == 0:
+                    if markers_every and k % markers_every == 0:
                         self._publish_markers()
                 if self.time_scale != scale:   # re-anchored: sim time stays continuous
                     scale, sim0, wall0 = self.time_scale, self.state.t, time.monotonic()
