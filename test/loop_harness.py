@@ -44,6 +44,15 @@ def start_loop():
     return h
 
 
+def module_loop(results, name):
+    """Yield a started loop for a module's fixture; close it and print ``results`` after."""
+    h = start_loop()
+    yield h
+    h.close()
+    for key, value in results.items():
+        print(f'[{name}] {key}: {value}')
+
+
 def wait_sim(h, sim_ns, timeout=60.0):
     """Wait (on the robot's sim clock) until sim time ``sim_ns``."""
     return wait_for(lambda: h.robot_node.sim_now_ns() >= sim_ns, timeout, step=0.0005)

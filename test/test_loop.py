@@ -16,7 +16,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from loop_harness import T5_THESIS_MAX, final_error, place_robot, start_loop, wait_sim
+from loop_harness import T5_THESIS_MAX, final_error, module_loop, place_robot, wait_sim
 from ros_helpers import check_like_jtc, load_scenario, obstacle_markers, wait_for
 from rpc_planning.ros.conversions import ns_to_time
 from rpc_planning.ros.mock_robot_node import HOME
@@ -27,11 +27,7 @@ RESULTS = {}   # measured numbers, printed at the end of the module (pytest -s)
 
 @pytest.fixture(scope='module')
 def loop():
-    h = start_loop()
-    yield h
-    h.close()
-    for key, value in RESULTS.items():
-        print(f'[test_loop] {key}: {value}')
+    yield from module_loop(RESULTS, 'test_loop')
 
 
 def test_on_sim_time(loop):

@@ -19,8 +19,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from loop_harness import T5_THESIS_MAX, TIME_SCALE, old_spline, place_robot, splice_jumps, \
-    start_loop, wait_sim
+from loop_harness import T5_THESIS_MAX, TIME_SCALE, module_loop, old_spline, place_robot, \
+    splice_jumps, wait_sim
 from ros_helpers import load_scenario, obstacle_markers, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
@@ -39,11 +39,7 @@ ROUTE_REPLAN_S = 0.4             # sim s: the replan time the route test's plann
 
 @pytest.fixture(scope='module')
 def loop():
-    h = start_loop()
-    yield h
-    h.close()
-    for key, value in RESULTS.items():
-        print(f'[test_loop_obstacles] {key}: {value}')
+    yield from module_loop(RESULTS, 'test_loop_obstacles')
     print(markdown_table(RESULTS.get('obstacle trials', []) + [
         RESULTS[k] for k in ('route trial', 'stop trial') if k in RESULTS]))
 
