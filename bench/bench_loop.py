@@ -39,6 +39,9 @@ def main():
     finally:
         h.close()
     print(markdown_table(trials))
+    for t in trials:   # the details of any trial that went wrong
+        if t['rejected'] or t['min_clearance_all_m'] < 0 or not t['reached']:
+            print(t)
     latency = float(np.median([t['latency_s'] for t in trials]))
     warning = float(np.median([t['warning_s'] for t in trials]))
     reached = sum(t['reached'] for t in trials)
