@@ -39,6 +39,7 @@ def main():
     finally:
         h.close()
     print(markdown_table(trials))
+    print('wall_s', [t['wall_s'] for t in trials])
     for t in trials:   # the details of any trial that went wrong
         if t['rejected'] or t['min_clearance_all_m'] < 0 or not t['reached']:
             print(t)

@@ -17,7 +17,7 @@ from ros_helpers import Harness, wait_for
 from rpc_planning.core.planning.trajectory import interpolate
 from rpc_planning.ros.conversions import duration_to_seconds, time_to_ns
 from rpc_planning.ros.mock_robot_node import MockRobotNode
-from rpc_planning.ros.planner_node import LATCHED, PlannerNode
+from rpc_planning.ros.planner_node import TRAJECTORIES, PlannerNode
 
 TIME_SCALE = 1.5
 T5_THESIS_MAX = [0.0478, 0.0146, 0.0214, 0.1101, 0.0524]     # Table 6.17, T5
@@ -34,13 +34,13 @@ def start_loop():
     h.planner, h.robot_node = h.nodes
     h.errors, h.states, h.received = [], [], []
     h.client.create_subscription(String, '/rpc_mock_robot/tracking_error',
-                                 lambda m: h.errors.append(json.loads(m.data)), LATCHED)
+                                 lambda m: h.errors.append(json.loads(m.data)), TRAJECTORIES)
     h.client.create_subscription(JointState, 'joint_states', h.states.append, 100)
-    h.trajectory_pub = h.client.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
+    h.trajectory_pub = h.client.create_publisher(JointTrajectory, 'joint_trajectory', TRAJECTORIES)
     # Every trajectory with the sim time at which it reached the client.
     h.client.create_subscription(
         JointTrajectory, 'joint_trajectory',
-        lambda m: h.received.append((h.robot_node.sim_now_ns(), m)), LATCHED)
+        lambda m: h.received.append((h.robot_node.sim_now_ns(), m)), TRAJECTORIES)
     return h
 
 

@@ -158,6 +158,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
         'computed_s': None if reaction is None else round(
             (reaction['stop']['sent_ns'] - reaction['detected_ns']) * 1e-9, 4),
         'estimate_s': None if reaction is None else reaction.get('planning_estimate_s'),
+        'wall_s': None if reaction is None else reaction.get('wall_s'),
         'braking_at_s': None if reaction is None else reaction['stop']['braking_at_s'],
         'outcome': outcome['replan']['kind'], 'outcome_status': outcome['status'],
         'attempts': outcome['replan'].get('attempt', 1),

@@ -34,7 +34,7 @@ from rpc_planning.ros.conversions import BASE_FRAME, ns_to_time
 from rpc_planning.ros.jtc_validation import MAX_POINTS, JtcLimits, TrajectoryRejected, \
     check_start, validate_trajectory
 from rpc_planning.ros.node_main import run_node
-from rpc_planning.ros.planner_node import LATCHED
+from rpc_planning.ros.planner_node import LATCHED, TRAJECTORIES
 
 HOME = [0.0, 0.25, 0.0172, -1.5707963267948966, 0.0]
 __all__ = ['MockRobotNode', 'TrajectoryRejected', 'validate_trajectory', 'main']
@@ -98,7 +98,7 @@ class MockRobotNode(Node):
         self.lock = threading.Lock()
         self.epoch_ns = self.get_clock().now().nanoseconds   # sim time 0
         self.states_pub = self.create_publisher(JointState, 'joint_states', 10)
-        self.error_pub = self.create_publisher(String, '~/tracking_error', LATCHED)
+        self.error_pub = self.create_publisher(String, '~/tracking_error', TRAJECTORIES)
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.rejected_pub = self.create_publisher(String, '~/trajectory_rejected', 10)
         self.fault_pub = self.create_publisher(String, '~/fault', LATCHED)
@@ -110,7 +110,8 @@ class MockRobotNode(Node):
         # waited for ``lock`` starved under load (behind real time, the simulation thread
         # takes it again at once; a stop then arrived 0.48 s late).
         self.inbox: collections.deque = collections.deque()
-        self.create_subscription(JointTrajectory, 'joint_trajectory', self._enqueue, LATCHED)
+        self.create_subscription(JointTrajectory, 'joint_trajectory', self._enqueue,
+                                 TRAJECTORIES)
         self.rejections: list = []
         self.time_scale = float(self.get_parameter('time_scale').value)
         self.add_on_set_parameters_callback(self._on_parameters)

@@ -37,10 +37,17 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-__all__ = ['Executing', 'LATCHED', 'main', 'PlanJob', 'PlannerNode', 'REQUEST_DEPTH']
+__all__ = ['Executing', 'LATCHED', 'main', 'PlanJob', 'PlannerNode', 'REQUEST_DEPTH',
+           'TRAJECTORIES']
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
+# joint_trajectory (and the robot's reports on it): a stop and the route or plan from rest that
+# follows it must both arrive. With a history of one, a reader whose callback had not run
+# yet kept only the later one (issue 13: the robot lost a plan, then refused its stop as a
+# jump). A late joiner gets the last ten; those that have ended are refused.
+TRAJECTORIES = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                          reliability=ReliabilityPolicy.RELIABLE)
 
 # plan_request history: a burst larger than this is lost in DDS before any callback runs;
 # the bounded queue (max_queued_requests) refuses the overflow with a report instead.
@@ -77,7 +84,8 @@ class PlannerNode(ReplanningMixin, Node):
         self._lock = threading.Lock()
         self.queue = PlanQueue(self._run, workers=int(self.param('max_concurrent_plans')),
                                max_pending=int(self.param('max_queued_requests')))
-        self.traj_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
+        self.traj_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
+                                               TRAJECTORIES)
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', LATCHED)
         self.report_pub = self.create_publisher(String, '~/report', 10)

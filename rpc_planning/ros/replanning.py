@@ -7,6 +7,7 @@ sent; ``Executing`` (``executing.py``) is what it was last sent. Split from ``pl
 (issue #11).
 """
 import threading
+import time
 
 import numpy as np
 from rpc_planning.core.errors import Status
@@ -67,6 +68,7 @@ class ReplanningMixin:
 
     def _react(self):
         """Carry out ``_maybe_replan``."""
+        entered = time.perf_counter()
         self._supersede_replans()
         with self._lock:
             ex = self.executing
@@ -92,6 +94,7 @@ class ReplanningMixin:
         margin = float(self.param('reaction_margin'))
         clearance = float(self.param('replan_clearance'))
         info = {'detected_ns': int(now_ns), 'elapsed_s': elapsed, 'new_obstacles': len(added)}
+        wall = [entered]   # the reaction's phases in wall time (info['wall_s'])
         contact = None
         if added and elapsed < duration:
             collision = CollisionModel(self.robot, [obstacle_from_dict(o, i)
@@ -101,6 +104,7 @@ class ReplanningMixin:
                                         stop_below=clearance)
             contact = contact_in(profile, clearance)
             info['min_clearance_m'] = float(profile[1].min())
+        wall.append(time.perf_counter())
         if contact is None:
             with self._lock:
                 ex.checked = keys
@@ -114,9 +118,13 @@ class ReplanningMixin:
         else:
             stop, stop_ns, tau_start, msg = self._plan_stop(ex, collision, profile, period,
                                                             margin, clearance, request)
+            wall.append(time.perf_counter())
             self._send(stop.trajectory, stop_ns, request, kind='stop', rest_q=stop.rest_q,
                        brake_at=stop.tau_brake - tau_start, msg=msg)
             sent_ns = self.now_ns()
+            wall.append(time.perf_counter())
+            info['wall_s'] = dict(zip(('check', 'stop', 'send'), np.round(np.diff(wall), 4)
+                                      .tolist()))
             self.reactions.append((sent_ns - now_ns) * 1e-9)
             info.update(contact_s=contact, stop={
                 'stamp_ns': int(stop_ns), 'brake_s': stop.brake_s,
