@@ -6,8 +6,8 @@ Runs test_loop_obstacles.py's trials (case 2 with its cube, a 2 cm sphere publis
 time) at its ten delays, ``--rounds`` times, and prints docs/loop.md's latency table, the
 median latency against the median warning, and the load average. The latency is from the
 sphere's message (the robot's sim time when it was published) to the first new trajectory
-received by a client node; every time is sim time. Exit status 1 when the median latency
-exceeds a third of the median warning (issue 13's "Done when").
+received by a client node, in sim time (and in wall time, ``latency_wall_s``). Exit status
+1 when the median latency exceeds a third of the median warning (issue 13's "Done when").
 
 Run: ROS_DOMAIN_ID=13 .venv/bin/python bench/bench_loop.py [--rounds 2]
 """
@@ -49,6 +49,7 @@ def main():
     print(f'\ntrials {len(trials)} at time_scale {TIME_SCALE}; median latency {latency:.3f} s, '
           f'median warning {warning:.3f} s, ratio {latency / warning:.3f} (limit 1/3); '
           f'latency p90 {np.percentile([t["latency_s"] for t in trials], 90):.3f} s; '
+          f'median wall latency {np.median([t["latency_wall_s"] for t in trials]):.3f} s; '
           f'goal reached {reached}/{len(trials)}; min clearance '
           f'{min(t["min_clearance_all_m"] for t in trials):.4f} m; '
           f'load average {os.getloadavg()[0]:.1f}')

@@ -6,6 +6,7 @@ The mock robot runs at ``TIME_SCALE`` and publishes ``/clock``; the planner runs
 (``sim_now_ns``), and every wait is on a condition, never a sleep.
 """
 import json
+import time
 
 import numpy as np
 from rclpy.parameter import Parameter
@@ -37,10 +38,15 @@ def start_loop():
                                  lambda m: h.errors.append(json.loads(m.data)), TRAJECTORIES)
     h.client.create_subscription(JointState, 'joint_states', h.states.append, 100)
     h.trajectory_pub = h.client.create_publisher(JointTrajectory, 'joint_trajectory', TRAJECTORIES)
-    # Every trajectory with the sim time at which it reached the client.
-    h.client.create_subscription(
-        JointTrajectory, 'joint_trajectory',
-        lambda m: h.received.append((h.robot_node.sim_now_ns(), m)), TRAJECTORIES)
+    # Every trajectory with the sim time at which it reached the client (and, in
+    # ``received_wall``, the wall time: time.monotonic()).
+    h.received_wall = []
+
+    def on_trajectory(msg):
+        h.received_wall.append(time.monotonic())
+        h.received.append((h.robot_node.sim_now_ns(), msg))
+    h.client.create_subscription(JointTrajectory, 'joint_trajectory', on_trajectory,
+                                 TRAJECTORIES)
     return h
 
 

@@ -12,6 +12,7 @@ limit, finds none from where the robot rests). All times are sim time; every wai
 condition (the robot's clock, a report, a message), never a sleep.
 """
 import json
+import time
 
 import numpy as np
 import pytest
@@ -46,12 +47,14 @@ def loop():
 
 def markdown_table(trials):
     """Return the trials as the latency table of docs/loop.md (sim s, m)."""
-    rows = ['| trial | delay | warning | latency | latency / warning | heard | stop computed '
-            '| outcome | rest attempts | min clearance sphere | min clearance all | goal |',
-            '|---' * 12 + '|']
+    rows = ['| trial | delay | warning | latency | latency / warning | latency wall | heard '
+            '| stop computed | outcome | rest attempts | min clearance sphere '
+            '| min clearance all | goal |',
+            '|---' * 13 + '|']
     for t in trials:
         rows.append(f"| {t['rid']} | {t['delay_s']:.3f} | {t['warning_s']:.3f} | "
                     f"{t['latency_s']:.3f} | {t['latency_s'] / t['warning_s']:.2f} | "
+                    f"{t['latency_wall_s']:.3f} | "
                     f"{t['heard_s']} | {t['computed_s']} | {t['outcome']} "
                     f"({t['outcome_status']}) | {t['attempts']} | {t['min_clearance_m']:.4f} | "
                     f"{t['min_clearance_all_m']:.4f} | "
@@ -100,6 +103,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
     sent_ns = h.robot_node.sim_now_ns()
     elapsed = (sent_ns - start_ns) * 1e-9
     obstacle = sphere_at(robot, spline, elapsed + ahead if tau is None else tau)
+    sent_wall = time.monotonic()
     h.obstacle_pub.publish(obstacle_markers([obstacle], ns='loop'))
     # The warning: from the message to the old trajectory's first FCL contact.
     model = CollisionModel(robot, [obstacle_from_dict(obstacle)])
@@ -109,6 +113,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
     warning = float(t_old[np.argmax(gaps < 0)]) - elapsed
     assert wait_for(lambda: len(h.received) > n_traj, 20), 'no reaction'
     latency = (h.received[n_traj][0] - sent_ns) * 1e-9
+    latency_wall = h.received_wall[n_traj] - sent_wall
     # The outcome: a route (kind route) or a stop (-3) then a plan from rest (kind rest).
     mine = lambda: [r for r in h.reports[n_rep:] if r.get('request_id') == rid]   # noqa: E731
     assert wait_for(lambda: any(r.get('replan', {}).get('kind') in ('route', 'rest')
@@ -152,7 +157,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
         kept = h.planner.executing.request['obstacles']
     trial = {
         'rid': rid, 'delay_s': round(elapsed, 3), 'warning_s': round(warning, 3),
-        'latency_s': round(latency, 4),
+        'latency_s': round(latency, 4), 'latency_wall_s': round(latency_wall, 4),
         'heard_s': None if reaction is None else round((reaction['detected_ns'] - sent_ns)
                                                        * 1e-9, 4),
         'computed_s': None if reaction is None else round(
