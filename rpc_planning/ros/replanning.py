@@ -154,8 +154,8 @@ class ReplanningMixin:
         (``reaction_time``), so it is on the wire about then; it may arrive a little later:
         the robot then samples it at "now" (joint_trajectory_controller), and up to its
         braking point it *is* the executing trajectory, so a late start costs nothing. Only a
-        stop that would arrive after its braking point is moved: it then brakes at once from
-        now + ``reaction_margin``. It rests ``stop_clearance`` from the new obstacle if
+        stop that would arrive after its braking point is moved: it then brakes at once, from
+        the next sample. It rests ``stop_clearance`` from the new obstacle if
         braking allows, else as far as it can, at least ``replan_clearance``.
         """
         duration = float(ex.trajectory.duration[0])
@@ -181,10 +181,13 @@ class ReplanningMixin:
         msg = self._message(stop.trajectory, request)
         brake_ns = ex.start_ns + int(round(stop.tau_brake * 1e9))
         if self.now_ns() + 0.5 * margin * 1e9 > brake_ns:
-            # Too late for its braking point: brake at once, as hard as the limits allow.
+            # Too late for its braking point: brake at once, as hard as the limits allow,
+            # from the next sample (not now + reaction_margin: at 0.5 m/s that margin is 5 cm
+            # more at full speed). It reaches the robot after its start; the robot samples it
+            # at "now", a little behind the old trajectory (JTC does the same).
             elapsed = max((self.now_ns() - ex.start_ns) * 1e-9, 0.0)
             stop = plan_stop(self.robot, ex.trajectory, collision,
-                             min(elapsed + margin, duration),
+                             min(elapsed + period, duration),
                              contact_in(profile, clearance) or duration, period, clearance,
                              brake_time=brakes, profile=profile)
             msg = self._message(stop.trajectory, request)
