@@ -241,11 +241,12 @@ def test_route_spliced_onto_the_executing_trajectory(loop, robot):
     against the stop's duration, both in sim time. A route from a moving state takes longer
     than the plans from rest the trials above measured (0.08 to 1.3 s wall unloaded, 3.3 s
     at a load average of 12, against 0.1 s from rest), so the test gives it time: the
-    robot runs at ``ROUTE_TIME_SCALE`` of real time, and the planner's replan history holds
-    one 0.4 s (sim) replan, so the splice is 0.7 s ahead and the route has 6 s wall. The ten
+    robot runs at ``ROUTE_TIME_SCALE`` of real time, and the planner's route history holds
+    five 0.4 s (sim) routes, so the splice is 0.7 s ahead and the route has 6 s wall. The ten
     trials above run at ``TIME_SCALE`` on the planner's own measurements.
     """
-    loop.planner.planning_time.add(ROUTE_REPLAN_S, 'route')
+    for _ in range(loop.planner.planning_time.window):   # the last five routes measured
+        loop.planner.planning_time.add(ROUTE_REPLAN_S, 'route')
     loop.robot_node.set_parameters([Parameter('time_scale', value=ROUTE_TIME_SCALE)])
     try:
         trial = run_trial(loop, robot, 'route', -0.25, tau=1.1)

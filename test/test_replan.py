@@ -160,6 +160,11 @@ def test_planning_time_estimate_from_measurements():
     estimate.add(0.04, 'rest')
     assert estimate.value('route') == pytest.approx(0.06)
     assert estimate.value() == pytest.approx(0.15)
+    # Routes from routes once one is measured; plans from rest from the replans.
+    estimate.add(0.3, 'route')
+    estimate.add(16.0, 'rest')
+    assert estimate.value('route') == pytest.approx(0.45)
+    assert estimate.value('rest') == pytest.approx(24.0)
 
 
 def test_report_schema_enums_are_the_status_values():

@@ -238,7 +238,7 @@ class ReplanningMixin:
                                      dict(info, after_stop=True), stamp_ns=rest_ns,
                                      kind='rest'))
 
-    def _replan_job(self, request, ex, start_state, info, **kwargs):
+    def _replan_job(self, request, ex, start_state, info, margin_scale=1.0, **kwargs):
         """
         Build a route or plan-from-rest job that keeps ``replan_clearance`` from new obstacles.
 
@@ -255,7 +255,8 @@ class ReplanningMixin:
             model = CollisionModel(self.robot, [obstacle_from_dict(o, i)
                                                 for i, o in enumerate(new)])
             room = float(model.clearance(np.asarray(start_state['q'], float)[None])[0])
-            margin = max(0.0, min(float(self.param('replan_clearance')), room - 1e-3))
+            margin = max(0.0, min(float(self.param('replan_clearance')) * margin_scale,
+                                  room - 1e-3))
         obstacles = [o if k in ex.planned else grown(o, margin)
                      for o, k in zip(request['obstacles'], keys)]
         job = PlanJob(dict(request, obstacles=obstacles), start_state=start_state, stop=ex,
@@ -274,12 +275,17 @@ class ReplanningMixin:
         attempt = int((job.replan_info or {}).get('attempt', 1))
         if result.ok or result.status not in RETRIED or attempt >= REST_ATTEMPTS:
             return False
+        # The last attempt keeps half the margin from the new obstacles (one rest state next
+        # to the sphere failed with every seed at 1 cm and planned without the margin).
+        scale = 0.5 if attempt + 1 == REST_ATTEMPTS else 1.0
+        plain = job.plain_request or job.request
         options = dict(job.request['options'])
         options['seed'] = int(options.get('seed', 0)) + 1
-        retry = PlanJob(dict(job.request, options=options), start_state=job.start_state,
-                        stamp_ns=job.stamp_ns, kind='rest', stop=job.stop,
-                        replan_info=dict(job.replan_info or {}, attempt=attempt + 1))
-        retry.plain_request, retry.base_obstacles = job.plain_request, job.base_obstacles
+        retry = self._replan_job(dict(plain, options=options), job.stop, job.start_state,
+                                 dict(job.replan_info or {}, attempt=attempt + 1),
+                                 stamp_ns=job.stamp_ns, kind='rest', margin_scale=scale)
+        retry.plain_request = dict(plain, options=options)
+        retry.base_obstacles = job.base_obstacles
         self.get_logger().info(f'plan from rest failed ({result.status.name}: '
                                f'{result.message[:80]}); attempt {attempt + 1} of '
                                f'{REST_ATTEMPTS} with seed {options["seed"]}')

@@ -167,7 +167,10 @@ class PlanningTimeEstimate:
     splice or a rest state, ``kind`` 'route' or 'rest') are estimated from replans once one
     has been measured: a replan starts from a known path and plans in a fraction of a full
     plan's time (docs/benchmarks.md, "Replan latency"), so full plans would reserve too much
-    and leave no route before the braking point. Until then, from every plan.
+    and leave no route before the braking point. Until then, from every plan. Routes are
+    estimated from routes once one has been measured: a route from a moving state took 0.08
+    to 1.3 s where a plan from rest took 0.1 s (docs/loop.md), and a plan from rest that took
+    16 s under load had kept every route from being tried for the next five reactions.
     """
 
     REPLAN_KINDS = ('route', 'rest')
@@ -175,6 +178,7 @@ class PlanningTimeEstimate:
     def __init__(self, initial, factor=1.5, window=5, floor=0.05):
         self.samples = []
         self.replan_samples = []
+        self.route_samples = []
         self.initial = float(initial)
         self.factor = float(factor)
         self.window = int(window)
@@ -184,10 +188,13 @@ class PlanningTimeEstimate:
         self.samples = (self.samples + [float(seconds)])[-self.window:]
         if kind in self.REPLAN_KINDS:
             self.replan_samples = (self.replan_samples + [float(seconds)])[-self.window:]
+        if kind == 'route':
+            self.route_samples = (self.route_samples + [float(seconds)])[-self.window:]
 
     def value(self, kind='plan'):
-        samples = self.replan_samples if kind in self.REPLAN_KINDS and self.replan_samples \
-            else self.samples
+        choices = [self.route_samples if kind == 'route' else [],
+                   self.replan_samples if kind in self.REPLAN_KINDS else [], self.samples]
+        samples = next((c for c in choices if c), [])
         base = max(samples) if samples else self.initial
         return max(self.floor, self.factor * base)
 
