@@ -24,13 +24,13 @@ TIME_SCALE = 1.5
 T5_THESIS_MAX = [0.0478, 0.0146, 0.0214, 0.1101, 0.0524]     # Table 6.17, T5
 
 
-def start_loop():
+def start_loop(time_scale=TIME_SCALE):
     """Return a Harness with the planner and the robot; it records errors, states, trajectories."""
     h = Harness(
         lambda ctx: PlannerNode(context=ctx, parameter_overrides=[
             Parameter('use_sim_time', value=True)]),
         lambda ctx: MockRobotNode(context=ctx, parameter_overrides=[
-            Parameter('time_scale', value=TIME_SCALE), Parameter('use_sim_clock', value=True),
+            Parameter('time_scale', value=time_scale), Parameter('use_sim_clock', value=True),
             Parameter('markers_rate', value=0.0)]))   # for RViz only; 2 ms each
     h.planner, h.robot_node = h.nodes
     h.errors, h.states, h.received = [], [], []
@@ -50,9 +50,9 @@ def start_loop():
     return h
 
 
-def module_loop(results, name):
+def module_loop(results, name, time_scale=TIME_SCALE):
     """Yield a started loop for a module's fixture; close it and print ``results`` after."""
-    h = start_loop()
+    h = start_loop(time_scale)
     yield h
     h.close()
     for key, value in results.items():

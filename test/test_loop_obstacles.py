@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from loop_harness import T5_THESIS_MAX, TIME_SCALE, module_loop, old_spline, place_robot, \
+from loop_harness import T5_THESIS_MAX, module_loop, old_spline, place_robot, \
     splice_jumps, wait_sim
 from ros_helpers import load_scenario, obstacle_markers, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
@@ -34,13 +34,19 @@ AHEAD = 0.7      # s: the sphere sits where the wrist will be this long after th
 # 0.7 and 1.1 s of its 1.68 s, where neither the start nor the goal touches them.
 DELAYS = np.linspace(0.0, 0.4, 10)
 JUMP_Q, JUMP_QD = 1e-5, 1e-4     # rad or m, rad/s or m/s: continuity at a splice
-ROUTE_TIME_SCALE = 0.1           # sim s per wall s in the route test (its docstring)
+# Sim s per wall s. The trials run in real time, as the robot does: the plant's 1 kHz loop
+# shares the process (and the GIL) with the planner, so faster than real time every wall
+# second the planner waits for the CPU costs the robot 1.5 s of motion; at a load average
+# of 11 to 15 that took stops past their braking points (a measured state 1 to 15 mm inside
+# the sphere, docs/loop.md). test_loop.py runs faster than real time.
+OBSTACLE_TIME_SCALE = 1.0
+ROUTE_TIME_SCALE = 0.1           # the route test (its docstring)
 ROUTE_REPLAN_S = 0.4             # sim s: the replan time the route test's planner has measured
 
 
 @pytest.fixture(scope='module')
 def loop():
-    yield from module_loop(RESULTS, 'test_loop_obstacles')
+    yield from module_loop(RESULTS, 'test_loop_obstacles', OBSTACLE_TIME_SCALE)
     print(markdown_table(RESULTS.get('obstacle trials', []) + [
         RESULTS[k] for k in ('route trial', 'stop trial') if k in RESULTS]))
 
@@ -243,7 +249,7 @@ def test_route_spliced_onto_the_executing_trajectory(loop, robot):
     at a load average of 12, against 0.1 s from rest), so the test gives it time: the
     robot runs at ``ROUTE_TIME_SCALE`` of real time, and the planner's route history holds
     five 0.4 s (sim) routes, so the splice is 0.7 s ahead and the route has 6 s wall. The ten
-    trials above run at ``TIME_SCALE`` on the planner's own measurements.
+    trials above run at ``OBSTACLE_TIME_SCALE`` on the planner's own measurements.
     """
     for _ in range(loop.planner.planning_time.window):   # the last five routes measured
         loop.planner.planning_time.add(ROUTE_REPLAN_S, 'route')
@@ -251,7 +257,7 @@ def test_route_spliced_onto_the_executing_trajectory(loop, robot):
     try:
         trial = run_trial(loop, robot, 'route', -0.25, tau=1.1)
     finally:
-        loop.robot_node.set_parameters([Parameter('time_scale', value=TIME_SCALE)])
+        loop.robot_node.set_parameters([Parameter('time_scale', value=OBSTACLE_TIME_SCALE)])
     RESULTS['route trial'] = trial
     check_trial(trial)
     assert trial['outcome'] == 'route' and trial['outcome_status'] == 'OK', trial
