@@ -28,10 +28,10 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
-# Benchmarks (docs/benchmarks.md); OMPL is a benchmark-only reference. The long robustness
-# runs are separate: bench/soak.py and bench/fuzz_wire.py (docs/reliability.md).
+# Benchmarks (docs/benchmarks.md); OMPL and TOPP-RA are benchmark-only references. The long
+# robustness runs are separate: bench/soak.py and bench/fuzz_wire.py (docs/reliability.md).
 bench: $(STAMP)
-	$(VPY) -m pip install --quiet ompl==2.0.1
+	$(VPY) -m pip install --quiet ompl==2.0.1 toppra==0.6.10
 	for f in bench/bench_*.py; do echo "== $$f"; ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(VPY) $$f || exit 1; done
 
 clean:

@@ -105,7 +105,8 @@ def test_quadrature_converges(robot):
 
 def test_force_objective_is_integral_of_squared_actuator_forces(robot):
     ev = TrajectoryEvaluator(robot, T5_KEY_POINTS, n_samples=2001)
-    t, states, tau = ev.sample(INTERVALS[:1])
+    samples = ev.sample(INTERVALS[:1])
+    t, tau = samples.t[:, :samples.n_uniform], samples.tau[:, :samples.n_uniform]
     force = tau[0] * robot.transmission
     expected = np.trapezoid(np.sum(force ** 2, -1), t[0])
     np.testing.assert_allclose(ev(INTERVALS[:1]).objective[0], expected, rtol=1e-5)
@@ -121,7 +122,8 @@ def test_stribeck_rule_and_direction_change_exemption():
     reverse = np.cos(np.pi * t)[None, :, None]           # one reversal: exempt
     assert stribeck_violation(reverse, v_min)[0] == 0.0
     dip = (0.5 + 0.49 * np.cos(2 * np.pi * t))[None, :, None]   # slows to 0.01 > 0, no reversal
-    assert stribeck_violation(dip, v_min)[0] == pytest.approx((0.1 - 0.01) / 0.1, rel=1e-3)
+    # Reading of Eq. 5.55 (constraints.MinimumVelocity): min(v_min - m, m) / v_min, m = 0.01.
+    assert stribeck_violation(dip, v_min)[0] == pytest.approx(0.01 / 0.1, rel=1e-3)
     ramp = np.sin(np.pi * t)[None, :, None]               # below v_min only before t1/after t2
     assert stribeck_violation(ramp, v_min)[0] == 0.0
 

@@ -12,6 +12,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from rpc_planning.core.errors import InvalidInputError
 from rpc_planning.core.model.rotations import quaternion_to_matrix
+from rpc_planning.core.planning.verify import published_points
 
 BASE_FRAME = 'rpc_base'
 ORIENTATION_TOLERANCE = 1e-6   # |x|, |y|, |z| of a unit quaternion read as the identity
@@ -155,31 +156,25 @@ def pose_array_to_waypoints(msg, robot, default_tool_angles):
 
 def trajectory_message(robot, spline, sample_period, stamp=None):
     """
-    Dense JointTrajectory of a planned spline: points every ``sample_period`` seconds.
+    JointTrajectory of a planned spline on the one grid (core.planning.verify).
 
-    The last point is the goal at rest; ``time_from_start`` strictly increases.
+    The points are :func:`verify.published_points`, the same samples the final check and the
+    report use: ``time_from_start`` strictly increases, the last point is the end of the
+    motion at rest.
     """
-    duration = float(spline.duration[0])
-    n = max(int(math.ceil(duration / sample_period)), 1)
-    t = np.minimum(np.arange(n + 1) * sample_period, duration)
-    if n >= 1 and t[-1] - t[-2] < 1e-6:   # avoid a duplicate last time
-        t = np.delete(t, -2)
-    states = spline.evaluate(t[None], 2)[:, 0]
-    effort = robot.inverse_dynamics(states[0], states[1], states[2])
-    states[1][-1] = 0.0   # exactly at rest (the spline gives ~1e-13)
-    states[2][-1] = 0.0
+    points = published_points(robot, spline, sample_period)
     msg = JointTrajectory()
     msg.header.frame_id = BASE_FRAME
     if stamp is not None:
         msg.header.stamp = stamp
     msg.joint_names = list(robot.joint_names)
-    for k in range(len(t)):
+    for k in range(points.t.size):
         point = JointTrajectoryPoint()
-        point.positions = states[0][k].tolist()
-        point.velocities = states[1][k].tolist()
-        point.accelerations = states[2][k].tolist()
-        point.effort = effort[k].tolist()
-        point.time_from_start = seconds_to_duration(float(t[k]))
+        point.positions = points.positions[k].tolist()
+        point.velocities = points.velocities[k].tolist()
+        point.accelerations = points.accelerations[k].tolist()
+        point.effort = points.efforts[k].tolist()
+        point.time_from_start = seconds_to_duration(float(points.t[k]))
         msg.points.append(point)
     return msg
 

@@ -4,13 +4,17 @@ Objective and constraints of the time-interval optimisation (thesis section 5.2.
 For a batch of interval vectors ``h`` (n_cand, n_int) the evaluator builds the splines, samples
 each one uniformly, computes the joint torques by inverse dynamics and the actuator forces
 F = J tau (Eq. 5.50), and returns the objective and every constraint family separately.
+The families are the objects of :mod:`constraints`: joint limits, velocity, acceleration,
+jerk and Eq. 5.55 from the exact per-span extrema of the spline (independent of the samples),
+torque and the joint-space collision ranges on the uniform samples plus the times of every
+joint's acceleration extrema (where the inertial torque peaks).
 
 Quadrature: each candidate is sampled at ``n_samples`` (odd) uniform instants over its own
 duration T and integrals use the composite Simpson rule, error O((T / n)^4 max |f''''|).
 With the optimiser's default 51 samples the T5 objective agrees with a 4001-sample Simpson
 value to 2e-5 relative at the optimum and to 5e-4 on fast candidates (test_trajectory.py),
-far inside the 1 % quality bound; the final trajectory is re-checked and its objective
-recomputed on the dense ``sample_period`` grid.
+far inside the 1 % quality bound; the final trajectory is re-checked (verify.py) and its
+objective recomputed on the published ``sample_period`` grid.
 """
 import dataclasses
 
@@ -20,11 +24,12 @@ from scipy.integrate import simpson
 from rpc_planning.core.errors import InvalidInputError
 from rpc_planning.core.planning.constraints import FAMILIES, TrajectorySamples, \
     default_constraints
+from rpc_planning.core.planning.stribeck import stribeck_violation  # noqa: F401 (re-export)
 from rpc_planning.core.planning.thesis_code import force_thesis_code
 from rpc_planning.core.planning.trajectory import interpolate
 
 OBJECTIVES = ('force', 'force_inertial', 'time', 'time_jerk', 'force_thesis_code')
-CONSTRAINT_FAMILIES = FAMILIES   # re-exported name: the families in margin order
+CONSTRAINT_FAMILIES = FAMILIES
 
 
 @dataclasses.dataclass
@@ -46,6 +51,12 @@ class Evaluation:
     violations: dict
     total_violation: np.ndarray
     margins: dict = None
+
+
+def gravity_torques(robot, q):
+    """G(q), shape q.shape, through the compiled inverse dynamics (q' = q'' = 0)."""
+    zeros = np.zeros_like(q)
+    return robot.inverse_dynamics(q, zeros, zeros)
 
 
 class TrajectoryEvaluator:
@@ -87,8 +98,8 @@ class TrajectoryEvaluator:
         self.end_derivatives = end_derivatives
         self.time_weight = time_weight
         self.limits = limits or robot.limits
-        # One object per constraint family (Eq. 5.51-5.55, the joint-space ranges).
-        self.constraints = default_constraints(robot, self.limits, self.collision_checks)
+        self.constraints = default_constraints(robot, self.limits, self.collision_checks,
+                                               self.waypoints)
         self.evaluations = 0
 
     # ------------------------------------------------------------------ bounds
@@ -96,9 +107,12 @@ class TrajectoryEvaluator:
         """
         Lateral bounds of the intervals (Eq. 5.51).
 
-        Lower: h_i >= max_j |q_{j,i+1} - q_{j,i}| / v_max,j. Upper: the time to cover the
-        same gap at the Stribeck minimum velocity v_min (moving slower would violate Eq. 5.55
-        on average), and never below 2x the lower bound.
+        Lower: h_i >= max_j |q_{j,i+1} - q_{j,i}| / v_max,j. Upper: the largest of the time to
+        cover the gap at the Stribeck minimum velocity v_min, 10x the lower bound, and the
+        jerk-limited time (60 |dq| / jerk_max)^(1/3) of the larger neighbouring gap (60 is
+        the peak-jerk factor of a rest-to-rest quintic, 60 dq / T^3): a short interval next
+        to a long one must leave the joint time to stop or turn within its jerk limit, which
+        the v_min bound alone (a fraction of a second for a small gap) did not.
 
         Returns
         -------
@@ -107,9 +121,13 @@ class TrajectoryEvaluator:
         """
         gap = np.abs(np.diff(self.waypoints, axis=0))
         lower = np.max(gap / self.limits.velocity_max, axis=1)
-        upper = np.max(gap / self.limits.velocity_min, axis=1)
         lower = np.maximum(lower, 1e-3)
-        upper = np.maximum(upper, 2.0 * lower)
+        stribeck = np.max(gap / self.limits.velocity_min, axis=1)
+        neighbour = gap.copy()
+        neighbour[1:] = np.maximum(neighbour[1:], gap[:-1])
+        neighbour[:-1] = np.maximum(neighbour[:-1], gap[1:])
+        jerk_time = np.max((60.0 * neighbour / self.limits.jerk_max) ** (1.0 / 3.0), axis=1)
+        upper = np.maximum.reduce([stribeck, 10.0 * lower, jerk_time])
         return np.stack((lower, upper))
 
     # ------------------------------------------------------------------ evaluation
@@ -119,55 +137,93 @@ class TrajectoryEvaluator:
 
     def sample(self, h, n_samples=None):
         """
-        Dense samples of the candidates.
+        Uniform samples of the candidates plus the times of the acceleration extrema.
 
         Returns
         -------
-        t : ndarray, shape (n_cand, n_t)
-        states : ndarray, shape (4, n_cand, n_t, 5)
-            q, qd, qdd, jerk.
-        tau : ndarray, shape (n_cand, n_t, 5)
-            Joint torques/forces of the rigid-body model (gravity included).
+        TrajectorySamples
+            ``t`` (n_cand, n_uniform + 2 n_joints): the uniform samples first, then the
+            times of every joint's largest and smallest acceleration (exact extrema); states
+            (4, n_cand, n_t, 5) q, qd, qdd, jerk; ``tau`` (n_cand, n_t, 5) the rigid-body
+            torques/forces, gravity included; ``gravity`` its gravity part.
 
         """
         spline = self.splines(h)
         t, states = spline.sample(n_samples or self.n_samples)
-        tau = self.robot.inverse_dynamics(states[0], states[1], states[2])
-        return t, states, tau
+        samples = TrajectorySamples(spline, t, states, None)
+        acc = samples.extrema(2)
+        rows = np.arange(t.shape[0])[:, None]
+        cols = np.arange(acc.hi.shape[2])[None, :]
+        t_hi = acc.t_hi[rows, np.argmax(acc.hi, axis=1), cols]
+        t_lo = acc.t_lo[rows, np.argmin(acc.lo, axis=1), cols]
+        t_extra = np.concatenate((t_hi, t_lo), axis=1)
+        samples.n_uniform = t.shape[1]
+        samples.t = np.concatenate((t, t_extra), axis=1)
+        samples.states = np.concatenate((states, spline.evaluate(t_extra, 3)), axis=2)
+        q, qd, qdd = samples.states[:3]
+        samples.tau = self.robot.inverse_dynamics(q, qd, qdd)
+        if self.objective_name == 'force_inertial':
+            samples.gravity = gravity_torques(self.robot, q)
+        return samples
 
     def __call__(self, h):
         """Evaluate a batch; ``h`` has shape (n_cand, n_int). Returns :class:`Evaluation`."""
         h = np.atleast_2d(np.asarray(h, dtype=float))
         self.evaluations += h.shape[0]
-        t, states, tau = self.sample(h)
-        return self.evaluate_samples(t, states, tau)
+        samples = self.sample(h)
+        n = samples.n_uniform
+        objective = self.objective(samples.t[:, :n], samples.states[:, :, :n],
+                                   samples.tau[:, :n], None if samples.gravity is None
+                                   else samples.gravity[:, :n])
+        return self.evaluate_constraints(samples, objective, backoff=True)
 
-    def evaluate_samples(self, t, states, tau):
-        q, qd, qdd, jerk = states
-        robot = self.robot
-        lim = self.limits
-        duration = t[:, -1] - t[:, 0]
-        name = self.objective_name
-        if name == 'force':
-            force = robot.actuator_forces(tau)
-            objective = simpson(np.sum(force ** 2, axis=-1), x=t, axis=1)   # Eq. 5.45
-        elif name == 'force_inertial':
-            tau_in = tau - robot.gravity(q)
-            objective = simpson(np.sum(robot.actuator_forces(tau_in) ** 2, -1), x=t, axis=1)
-        elif name == 'force_thesis_code':   # Table 6.19 reconstruction (thesis_code.py)
-            objective = force_thesis_code(robot, t, q, qd, qdd)
-        elif name == 'time':
-            objective = duration.copy()
-        else:  # time_jerk: normalise jerk by its limit so the joints weigh alike
-            jerk_sq = np.sum((jerk / lim.jerk_max) ** 2, axis=-1)
-            objective = self.time_weight * duration + simpson(jerk_sq, x=t, axis=1)
-        # Margins: > 0 violated, <= 0 satisfied (unclipped, so SLSQP sees a gradient).
-        samples = TrajectorySamples(t, q, qd, qdd, jerk, tau)
-        margins = {c.name: c.margin(samples) for c in self.constraints}
+    def evaluate_constraints(self, samples, objective, backoff=False):
+        """
+        Margins and violations of every family on ``samples`` (:class:`Evaluation`).
+
+        ``backoff`` adds each family's optimiser back-off (the optimiser's view); the final
+        check calls this without it.
+        """
+        margins = {c.name: c.margin(samples) + (c.backoff if backoff else 0.0)
+                   for c in self.constraints}
         violations = {k: np.clip(m, 0.0, None) for k, m in margins.items()}
         total = np.sum(np.stack(list(violations.values())), axis=0)
         return Evaluation(objective=objective, violations=violations, total_violation=total,
                           margins=margins)
+
+    def objective(self, t, states, tau, gravity=None):
+        """
+        Objective per candidate from uniform samples (composite Simpson rule).
+
+        Parameters
+        ----------
+        t : ndarray, shape (n_cand, n_t)
+            Uniform (odd count for Simpson's O(h^4)).
+        states : ndarray, shape (4, n_cand, n_t, 5)
+            q, qd, qdd, jerk.
+        tau : ndarray, shape (n_cand, n_t, 5)
+            Joint torques/forces, gravity included.
+        gravity : ndarray, shape (n_cand, n_t, 5), optional
+            Their gravity part (computed when needed and not given).
+
+        """
+        q, jerk = states[0], states[3]
+        robot = self.robot
+        duration = t[:, -1] - t[:, 0]
+        name = self.objective_name
+        if name == 'force':
+            force = robot.actuator_forces(tau)
+            return simpson(np.sum(force ** 2, axis=-1), x=t, axis=1)   # Eq. 5.45
+        if name == 'force_inertial':
+            tau_in = tau - (gravity_torques(robot, q) if gravity is None else gravity)
+            return simpson(np.sum(robot.actuator_forces(tau_in) ** 2, -1), x=t, axis=1)
+        if name == 'force_thesis_code':   # Table 6.19 reconstruction (thesis_code.py)
+            return force_thesis_code(robot, t, q, states[1], states[2])
+        if name == 'time':
+            return duration.copy()
+        # time_jerk: normalise jerk by its limit so the joints weigh alike
+        jerk_sq = np.sum((jerk / self.limits.jerk_max) ** 2, axis=-1)
+        return self.time_weight * duration + simpson(jerk_sq, x=t, axis=1)
 
     def problem(self):
         """Return the optimiser-facing callable: X (n_pop, n_int) -> (objective, violation)."""

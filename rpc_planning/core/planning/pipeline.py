@@ -15,17 +15,19 @@ from rpc_planning.core import validation
 from rpc_planning.core.errors import IKError, InvalidInputError, RpcPlanningError, Status
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning import budget, optim, warm
-from rpc_planning.core.planning.evaluator import CONSTRAINT_FAMILIES, LogScaledProblem, \
-    TrajectoryEvaluator
+from rpc_planning.core.planning.evaluator import LogScaledProblem, TrajectoryEvaluator
 from rpc_planning.core.planning.obstacles import LINK_HALF_WIDTH, CollisionModel, \
     obstacle_from_dict
+from rpc_planning.core.planning.optim import slsqp
 from rpc_planning.core.planning.optim.slsqp import feasible_start
 from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.path_search import check_waypoints, plan_waypoint_path
 from rpc_planning.core.planning.regions import JointSpaceCollision
+from rpc_planning.core.planning.repair import check_and_repair, describe_candidate
 from rpc_planning.core.planning.result import STATUS_FAILURES, Failure, PlanResult
 from rpc_planning.core.planning.validity import ValidityChecker
 from rpc_planning.core.planning.waypoints import resolve_from, resolve_waypoints
+from rpc_planning.core.planning.verify import verify
 
 __all__ = ['Failure', 'PlanContext', 'PlanOptions', 'PlanResult', 'plan', 'resolve_waypoints']
 
@@ -285,78 +287,79 @@ def _optimise(context, inflate):
         status = Status.TIMED_OUT if timed_out else Status.INFEASIBLE
         worst = ''
         if result.x is not None:
-            ev = evaluator(problem.to_intervals(result.x)[None])
-            worst = max(CONSTRAINT_FAMILIES, key=lambda k: ev.violations[k][0])
-            worst = f'; the most violated constraint family is {worst!r}'
+            closest = describe_candidate(evaluator, problem.to_intervals(result.x))
+            worst = f'; the closest candidate violates {closest}'
         return context.result(status, f'no trajectory satisfies every limit{worst}; relax the '
                               'limits, move the waypoints apart or allow more iterations',
                               Failure.TIME_BUDGET if timed_out else
                               Failure.NO_FEASIBLE_TRAJECTORY, timing=timing, algorithm=algorithm)
     h = problem.to_intervals(result.x)
     with budget.stage('the dense re-check'):
-        return _finish(context, evaluator, h, result, timing, algorithm)
+        return _finish(context, evaluator, h, result, timing, algorithm, problem)
 
 
-def _dense_check(evaluator, h, sample_period):
-    spline = evaluator.splines(h[None])
+def _dense_check(evaluator, h, sample_period, collision=None):
+    """Check intervals h as published (verify.verify)."""
+    return verify(evaluator, evaluator.splines(h[None]), sample_period, collision)
+
+
+def _reoptimiser(problem, seed):
+    """
+    Re-optimise from given intervals, for the repairs (repair.py).
+
+    SLSQP from them, then, if that ends infeasible, a short PSO run (100 iterations) seeded
+    with them.
+    """
+    def reoptimise(h):
+        u0 = np.clip(problem.to_unit(h), 0.0, 1.0)
+        rng = np.random.default_rng(int(seed))
+        res = slsqp.minimize(problem, problem.bounds, rng,
+                             optim.settings_for('slsqp', maxiter=100), x0=u0)
+        if res.x is None or not res.feasible:
+            res = optim.get('pso')(problem, problem.bounds, rng,
+                                   optim.settings_for('pso', iterations=100, initial=u0[None]))
+        return problem.to_intervals(res.x) if res.x is not None and res.feasible else None
+    return reoptimise
+
+
+def _finish(context, evaluator, h, result, timing, algorithm, problem=None):
+    # The final check runs on the trajectory as published (the one grid, the exact spline and
+    # the controller's quintics), and every constraint family has a repair (repair.py).
+    robot = context.robot
+    outcome = check_and_repair(evaluator, h, context.options.sample_period, context.collision,
+                               reoptimise=None if problem is None else
+                               _reoptimiser(problem, context.options.seed),
+                               check=lambda *args: _dense_check(*args))
+    ver, spline = outcome.verification, outcome.spline
+    pts = ver.points
     duration = float(spline.duration[0])
-    validation.check_point_count(duration, sample_period)
-    n_dense = max(int(np.ceil(duration / sample_period)) + 1, 3)
-    t = np.linspace(0.0, duration, n_dense)[None]
-    states = spline.evaluate(t, 3)[:, 0]
-    tau = evaluator.robot.inverse_dynamics(states[0], states[1], states[2])
-    return spline, t, states, tau, evaluator.evaluate_samples(t, states[:, None], tau[None])
-
-
-def _finish(context, evaluator, h, result, timing, algorithm):
-    # The optimiser saw n_samples per candidate; a peak between them can exceed a limit by a
-    # little. Velocity, acceleration and jerk scale as 1/s, 1/s^2, 1/s^3 under h -> s h, so
-    # such a miss is repaired by slowing down just enough (at most five tries).
-    robot, collision = context.robot, context.collision
-    period = context.options.sample_period
-    for _ in range(5):
-        spline, t, states, tau, ev = _dense_check(evaluator, h, period)
-        kinematic = max(ev.violations[k][0] for k in ('velocity', 'acceleration', 'jerk'))
-        others = sum(ev.violations[k][0] for k in ev.violations
-                     if k not in ('velocity', 'acceleration', 'jerk'))
-        if kinematic <= 0 or others > 0:
-            break
-        h = h * (1.0 + kinematic) ** (1.0 / 3.0) * 1.002
-
-    duration = float(spline.duration[0])
-    violations = {k: float(v[0]) for k, v in ev.violations.items()}
+    violations = dict(ver.violations)
     lim = evaluator.limits
-    peaks = {'velocity': np.abs(states[1]).max(0).tolist(),
-             'acceleration': np.abs(states[2]).max(0).tolist(),
-             'jerk': np.abs(states[3]).max(0).tolist(), 'torque': np.abs(tau).max(0).tolist()}
     limits = {'velocity': lim.velocity_max.tolist(),
               'acceleration': lim.acceleration_max.tolist(), 'jerk': lim.jerk_max.tolist(),
               'torque': lim.torque_max.tolist(), 'velocity_min': lim.velocity_min.tolist()}
-    clearance = None
-    if collision is not None:
-        clearance = collision.min_clearance(states[0])
-        violations['collision'] = max(violations['collision'], max(0.0, -clearance))
     trajectory = {'joint_names': list(robot.joint_names), 'degree': int(evaluator.degree),
                   'motion_time_s': duration, 'waypoint_times': spline.times[0].tolist(),
-                  'waypoints': evaluator.waypoints.tolist(), 't': t[0].tolist(),
-                  'positions': states[0].tolist(), 'velocities': states[1].tolist(),
-                  'accelerations': states[2].tolist(), 'jerks': states[3].tolist(),
-                  'efforts': tau.tolist()}
-    # The reported objective is the dense (sample_period) Simpson value, not the optimiser's.
-    objective = {'name': evaluator.objective_name, 'value': float(ev.objective[0]),
+                  'waypoints': evaluator.waypoints.tolist(), 't': pts.t.tolist(),
+                  'positions': pts.positions.tolist(), 'velocities': pts.velocities.tolist(),
+                  'accelerations': pts.accelerations.tolist(), 'jerks': pts.jerks.tolist(),
+                  'efforts': pts.efforts.tolist()}
+    # The reported objective is the Simpson value on the published grid, not the optimiser's.
+    states = np.stack((pts.positions, pts.velocities, pts.accelerations, pts.jerks))[:, None]
+    value = evaluator.objective(pts.t[None], states, pts.efforts[None])
+    objective = {'name': evaluator.objective_name, 'value': float(value[0]),
                  'optimiser_value': float(result.objective)}
-    common = {'timing': timing, 'algorithm': algorithm, 'objective': objective, 'peaks': peaks,
-              'limits': limits, 'violations': violations, 'trajectory': trajectory,
-              'path': context.path, 'min_clearance_m': clearance}
-    if any(v > 1e-9 for v in violations.values()):
-        worst = max(violations, key=violations.get)
-        status, failure, message = Status.INFEASIBLE, Failure.DENSE_LIMITS, (
-            f'the dense re-check of the trajectory violates {worst!r} by '
-            f'{violations[worst]:.3g}; use more optimiser samples (n_samples) or more iterations')
-        if worst == 'collision':
+    algorithm = dict(algorithm, repairs=outcome.repairs)
+    common = {'timing': timing, 'algorithm': algorithm, 'objective': objective,
+              'peaks': ver.peaks, 'limits': limits, 'violations': violations,
+              'trajectory': trajectory, 'path': context.path,
+              'min_clearance_m': ver.min_clearance}
+    if not outcome.ok:
+        status, failure, message = Status.INFEASIBLE, Failure.DENSE_LIMITS, outcome.message
+        if ver.worst() == 'collision':
             status, failure = Status.PLANNING_FAILED, Failure.DENSE_COLLISION
-            message = (f'the trajectory passes {-clearance:.4f} m into an obstacle; add via '
-                       'points around it')
+            message = (f'the trajectory passes {violations["collision"]:.4f} m into an '
+                       f'obstacle; add via points around it ({outcome.message})')
         planned = context.result(status, message, failure, **common)
     else:
         planned = context.result(Status.OK, 'trajectory planned',

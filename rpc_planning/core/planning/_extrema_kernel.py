@@ -1,0 +1,216 @@
+"""
+Numba kernels of the exact span extrema (core/planning/extrema.py documents the maths).
+
+Real roots on [0, 1] by isolation along the derivative chain: the roots of p' split [0, 1]
+into intervals on which p is monotone, so each holds at most one root of p, found to machine
+precision (Newton's method inside the bracket, bisection as the fallback) when p changes sign
+across it. No root is missed, whatever its
+multiplicity: a root without a sign change (even multiplicity) of p' is an inflection of p, not
+an extremum, and so not needed. ``NUMBA_DISABLE_JIT=1`` runs it as Python.
+"""
+import numba
+import numpy as np
+
+MAX_DEGREE = 8
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _horner(c, n, x):
+    v = c[n]
+    for k in range(n - 1, -1, -1):
+        v = v * x + c[k]
+    return v
+
+
+@numba.njit(cache=True, nogil=True)
+def _solve(c, n, dc, a, b, fa):
+    """
+    Find the root of c (degree n) in [a, b], where c is monotone and changes sign.
+
+    Newton's method on the derivative dc (degree n - 1), kept inside the bracket, bisecting
+    when a step leaves it.
+    """
+    x = 0.5 * (a + b)
+    for _ in range(100):
+        fx = _horner(c, n, x)
+        if fx == 0.0:
+            return x
+        if (fx > 0.0) == (fa > 0.0):
+            a, fa = x, fx
+        else:
+            b = x
+        dfx = _horner(dc, n - 1, x) if n > 0 else 0.0
+        step_ok = False
+        if dfx != 0.0:
+            xn = x - fx / dfx
+            if a < xn < b:
+                if abs(xn - x) <= 1e-15 * max(1.0, abs(x)):
+                    return xn
+                x = xn
+                step_ok = True
+        if not step_ok:
+            xn = 0.5 * (a + b)
+            if xn <= a or xn >= b:
+                return xn
+            x = xn
+        if b - a <= 4e-16:
+            return 0.5 * (a + b)
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def unit_roots_chain(c, n, chain, roots, counts):
+    """
+    Real roots in [0, 1] of the polynomial c[0..n] (ascending) and of its derivatives.
+
+    chain : (MAX_DEGREE + 1, MAX_DEGREE + 1) scratch; roots : (MAX_DEGREE + 1, MAX_DEGREE)
+    out, roots[k, :counts[k]] are the sorted roots of the derivative of degree k.
+    Returns the number of roots of c itself (roots[n, :counts[n]]).
+    """
+    for k in range(n + 1):
+        chain[n, k] = c[k]
+    for d in range(n - 1, -1, -1):              # chain[d] = derivative of chain[d + 1]
+        for k in range(d + 1):
+            chain[d, k] = (k + 1) * chain[d + 1, k + 1]
+    counts[0] = 0
+    for d in range(1, n + 1):
+        cnt = 0
+        a = 0.0
+        fa = _horner(chain[d], d, a)
+        for i in range(counts[d - 1] + 1):
+            b = roots[d - 1, i] if i < counts[d - 1] else 1.0
+            fb = _horner(chain[d], d, b)
+            if fa == 0.0:
+                if cnt == 0 or roots[d, cnt - 1] != a:
+                    roots[d, cnt] = a
+                    cnt += 1
+            elif fb != 0.0 and (fa > 0.0) != (fb > 0.0):
+                roots[d, cnt] = _solve(chain[d], d, chain[d - 1], a, b, fa)
+                cnt += 1
+            a, fa = b, fb
+        if fa == 0.0 and (cnt == 0 or roots[d, cnt - 1] != a):
+            roots[d, cnt] = a
+            cnt += 1
+        counts[d] = cnt
+    return counts[n]
+
+
+@numba.njit(cache=True, nogil=True)
+def range_kernel(scaled, band_lo, band_hi, lo, hi, u_lo, u_hi):
+    """
+    Exact min/max on [0, 1] of each column of ``scaled`` (deg + 1, N), ascending in u.
+
+    Columns whose Bernstein hull lies strictly inside (band_lo, band_hi) report the hull.
+    """
+    deg = scaled.shape[0] - 1
+    n_col = scaled.shape[1]
+    c = np.empty(deg + 1)
+    d = np.empty(deg + 1)
+    chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
+    roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
+    counts = np.zeros(MAX_DEGREE + 1, np.int64)
+    binom = np.ones((deg + 1, deg + 1))
+    for i in range(deg + 1):
+        for k in range(1, i + 1):
+            binom[i, k] = binom[i - 1, k - 1] + (binom[i - 1, k] if k < i else 0.0)
+    for col in range(n_col):
+        for k in range(deg + 1):
+            c[k] = scaled[k, col]
+        v0 = c[0]
+        v1 = 0.0
+        for k in range(deg + 1):
+            v1 += c[k]
+        if v0 <= v1:
+            lo[col], u_lo[col], hi[col], u_hi[col] = v0, 0.0, v1, 1.0
+        else:
+            lo[col], u_lo[col], hi[col], u_hi[col] = v1, 1.0, v0, 0.0
+        if deg < 2:
+            continue
+        b_lo, b_hi = np.inf, -np.inf
+        for i in range(deg + 1):
+            s = 0.0
+            for k in range(i + 1):
+                s += binom[i, k] / binom[deg, k] * c[k]
+            b_lo = min(b_lo, s)
+            b_hi = max(b_hi, s)
+        if b_lo > band_lo[col] and b_hi < band_hi[col]:
+            lo[col], hi[col] = b_lo, b_hi
+            continue
+        if b_lo >= lo[col] and b_hi <= hi[col]:
+            continue
+        for k in range(deg):
+            d[k] = (k + 1) * c[k + 1]
+        n_r = unit_roots_chain(d, deg - 1, chain, roots, counts)
+        for r in range(n_r):
+            u = roots[deg - 1, r]
+            v = _horner(c, deg, u)
+            if v < lo[col]:
+                lo[col], u_lo[col] = v, u
+            if v > hi[col]:
+                hi[col], u_hi[col] = v, u
+
+
+@numba.njit(cache=True, nogil=True)
+def critical_kernel(scaled, band, u_out, value_out, curv_out):
+    """
+    Critical points in [0, 1] of each column of ``scaled`` (deg + 1, N), ascending in u.
+
+    Columns whose Bernstein hull stays outside (-band, band) are skipped. Writes the roots of
+    the derivative to u_out (N, >= deg + 1) (NaN-padded), the value there and the second
+    derivative (in u).
+    """
+    deg = scaled.shape[0] - 1
+    n_col = scaled.shape[1]
+    c = np.empty(deg + 1)
+    d = np.empty(deg + 1)
+    chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
+    roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
+    counts = np.zeros(MAX_DEGREE + 1, np.int64)
+    binom = np.ones((deg + 1, deg + 1))
+    for i in range(deg + 1):
+        for k in range(1, i + 1):
+            binom[i, k] = binom[i - 1, k - 1] + (binom[i - 1, k] if k < i else 0.0)
+    for col in range(n_col):
+        for r in range(u_out.shape[1]):
+            u_out[col, r] = np.nan
+            value_out[col, r] = np.nan
+            curv_out[col, r] = np.nan
+        for k in range(deg + 1):
+            c[k] = scaled[k, col]
+        b_lo, b_hi = np.inf, -np.inf
+        for i in range(deg + 1):
+            s = 0.0
+            for k in range(i + 1):
+                s += binom[i, k] / binom[deg, k] * c[k]
+            b_lo = min(b_lo, s)
+            b_hi = max(b_hi, s)
+        if b_lo >= band[col] or b_hi <= -band[col] or deg < 2:
+            continue
+        for k in range(deg):
+            d[k] = (k + 1) * c[k + 1]
+        n_r = unit_roots_chain(d, deg - 1, chain, roots, counts)
+        # A root at a span end (a knot) may lose its sign change to round-off across the two
+        # spans: take an end where the derivative vanishes to round-off as a root too.
+        scale = 0.0
+        for k in range(deg):
+            scale = max(scale, abs(d[k]))
+        tol = 1e-12 * scale
+        d1 = _horner(d, deg - 1, 1.0)
+        if abs(d[0]) <= tol and (n_r == 0 or roots[deg - 1, 0] != 0.0) and \
+                n_r < u_out.shape[1]:
+            for r in range(n_r, 0, -1):
+                roots[deg - 1, r] = roots[deg - 1, r - 1]
+            roots[deg - 1, 0] = 0.0
+            n_r += 1
+        if abs(d1) <= tol and (n_r == 0 or roots[deg - 1, n_r - 1] != 1.0) and \
+                n_r < u_out.shape[1]:
+            roots[deg - 1, n_r] = 1.0
+            n_r += 1
+        for r in range(n_r):
+            u = roots[deg - 1, r]
+            u_out[col, r] = u
+            value_out[col, r] = _horner(c, deg, u)
+            dd = 0.0
+            for k in range(deg - 1, 0, -1):
+                dd = dd * u + k * d[k]
+            curv_out[col, r] = dd

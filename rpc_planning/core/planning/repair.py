@@ -1,0 +1,163 @@
+"""
+Repair or back-off after the final check, for every constraint family (issue #17, item 3).
+
+:func:`check_and_repair` verifies the trajectory as published (:func:`verify.verify`) and,
+while a family is violated:
+
+- velocity, acceleration, jerk, torque: stretch every interval by the factor the family's
+  ``time_scale`` gives (v ~ 1/s, a ~ 1/s^2, j ~ 1/s^3, tau - G ~ 1/s^2), at least
+  (1 + violation)^(1 / k) for what the controller's interpolation adds, and keep that
+  violation as the family's optimiser back-off;
+- joint limits, Eq. 5.55, collision (geometric: a slower traversal of the same path does not
+  help): raise the family's optimiser back-off (joint limits by twice the violation;
+  collision by 0.05 of the normalised joint-space penetration, a few mm at the thesis'
+  obstacle sizes, per round; Eq. 5.55 has no slack and keeps 0) and re-optimise the
+  intervals from the current ones (``reoptimise``).
+
+It ends OK when the check passes, or with the findings (family, joint, time, amount) when the
+rounds are used up or no re-optimised feasible point exists.
+"""
+import dataclasses
+
+import numpy as np
+
+from rpc_planning.core.planning.verify import TOLERANCE, verify
+
+MAX_ROUNDS = 8
+COLLISION_BACKOFF_STEP = 0.05
+
+
+@dataclasses.dataclass
+class CheckOutcome:
+    """
+    Result of :func:`check_and_repair`.
+
+    Attributes
+    ----------
+    h : ndarray, shape (n_int,)
+        Final intervals.
+    spline : SplineBatch
+        Their spline (a batch of one).
+    verification : Verification
+    repairs : list of str
+        What was done, in order (empty when the first check passed).
+    ok : bool
+    message : str
+        ``'trajectory planned'`` or which constraints fail, where and by how much.
+
+    """
+
+    h: np.ndarray
+    spline: object
+    verification: object
+    repairs: list
+    ok: bool
+    message: str
+
+
+def describe(verification, joint_names, families=None):
+    """One sentence per violated family: constraint, where and by how much."""
+    parts = []
+    for name in families or verification.violations:
+        if verification.violations[name] > TOLERANCE:
+            finding = verification.findings[name]
+            if name == 'collision':
+                parts.append(f'{finding.family}: {verification.violations[name]:.4f} m into '
+                             f'an obstacle at t = {finding.time:.4f} s')
+            else:
+                parts.append(finding.describe(joint_names))
+    return '; '.join(parts)
+
+
+def _verify_intervals(evaluator, h, sample_period, collision):
+    return verify(evaluator, evaluator.splines(h[None]), sample_period, collision)
+
+
+def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=None,
+                     max_rounds=MAX_ROUNDS, check=_verify_intervals):
+    """
+    Check the trajectory as published and repair it; see the module docstring.
+
+    Parameters
+    ----------
+    evaluator : TrajectoryEvaluator
+        Its constraint objects' ``backoff`` values are raised in place.
+    h : ndarray, shape (n_int,)
+        Intervals the optimiser returned.
+    sample_period : float
+        Spacing of the published points (verify.sample_times).
+    collision : CollisionModel, optional
+        FCL model for the clearance; None without obstacles.
+    reoptimise : callable, optional
+        ``reoptimise(h) -> h_new or None``: a local re-optimisation from h under the current
+        back-offs (None: no feasible point found). Without it, geometric violations end the
+        repair.
+    max_rounds : int
+        Repairs tried before giving up.
+    check : callable
+        ``check(evaluator, h, sample_period, collision) -> Verification``; verify.verify on
+        the spline of h by default (the pipeline passes its ``_dense_check``).
+
+    Returns
+    -------
+    CheckOutcome
+
+    """
+    h = np.asarray(h, float).copy()
+    repairs = []
+    names = list(evaluator.robot.joint_names)
+    by_name = {c.name: c for c in evaluator.constraints}
+    for _ in range(max_rounds):
+        ver = check(evaluator, h, sample_period, collision)
+        spline = ver.samples.spline
+        if ver.ok:
+            return CheckOutcome(h, spline, ver, repairs, True, 'trajectory planned')
+        bad = [by_name[k] for k, v in ver.violations.items() if v > TOLERANCE]
+        geometric = [c for c in bad if c.scale_order is None]
+        if not geometric:
+            scale = 1.0
+            for c in bad:
+                violation = ver.violations[c.name]
+                need = (1.0 + violation) ** (1.0 / c.scale_order)
+                exact = c.time_scale(ver.samples)
+                if exact is not None:
+                    need = max(need, float(exact[0]))
+                scale = max(scale, need)
+                c.backoff = max(c.backoff, violation)
+            scale *= 1.0 + 1e-6
+            repairs.append(f'slowed down by {100 * (scale - 1):.3g} % for '
+                           + ', '.join(c.name for c in bad))
+            h = h * scale
+            continue
+        if reoptimise is None:
+            break
+        for c in bad:
+            if c.has_slack:
+                c.backoff += COLLISION_BACKOFF_STEP if c.name == 'collision' else \
+                    2.0 * ver.violations[c.name] + 1e-6
+        repairs.append('re-optimised with back-off on ' + ', '.join(
+            f'{c.name} ({c.backoff:.3g})' for c in bad))
+        h_new = reoptimise(h)
+        if h_new is None:
+            message = describe(ver, names)
+            return CheckOutcome(h, spline, ver, repairs, False,
+                                f'no trajectory meets every limit after the repairs: '
+                                f'{message}')
+        h = np.asarray(h_new, float)
+    ver = check(evaluator, h, sample_period, collision)
+    spline = ver.samples.spline
+    if ver.ok:
+        return CheckOutcome(h, spline, ver, repairs, True, 'trajectory planned')
+    return CheckOutcome(h, spline, ver, repairs, False,
+                        f'the final check of the trajectory fails after {len(repairs)} '
+                        f'repairs: {describe(ver, names)}')
+
+
+def describe_candidate(evaluator, h):
+    """Which families the optimiser's candidate h violates, where and by how much."""
+    samples = evaluator.sample(np.atleast_2d(h))
+    parts = []
+    for c in evaluator.constraints:
+        if c.margin(samples)[0] > TOLERANCE:
+            parts.append(c.locate(samples).describe(list(evaluator.robot.joint_names)))
+    return '; '.join(parts) or 'none violated'

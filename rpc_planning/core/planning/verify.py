@@ -1,0 +1,332 @@
+"""
+The published trajectory and its final check (issue #17; issue #14 item 3; issue #11).
+
+One grid, :func:`sample_times`, gives the JointTrajectory points; :func:`published_points`
+evaluates the spline there and is what ``ros/conversions.trajectory_message`` sends and what
+the report's trajectory and peaks are made of. :func:`verify` then checks
+
+1. the exact spline: joint limits, velocity, acceleration, jerk and Eq. 5.55 from the exact
+   per-span extrema (the same constraint objects and numbers as the optimiser), torque on the
+   published points, the acceleration-extremum times and a dense local refinement around every
+   active sample, and FCL clearance on the points, refined the same way;
+2. what joint_trajectory_controller executes between the points: with positions, velocities
+   and accelerations given it interpolates each segment by the quintic that matches them at
+   both ends. Its position..jerk extrema are found exactly (same root finder), torque and FCL
+   clearance at interior points of every segment near an active sample.
+
+The result (:class:`Verification`) holds, per family, the normalised violation (max over 1
+and 2), a :class:`constraints.Finding` (where and by how much) and the peaks.
+"""
+import dataclasses
+
+import numpy as np
+
+from rpc_planning.core import validation
+from rpc_planning.core.errors import InvalidInputError
+from rpc_planning.core.planning.constraints import TrajectorySamples
+from rpc_planning.core.planning.evaluator import gravity_torques
+from rpc_planning.core.planning.extrema import derivative_coefficients, polynomial_range
+
+#: Tolerance on a normalised violation (and 1 nm on clearance): round-off, not slack.
+TOLERANCE = 1e-9
+#: Samples per interval in the local refinement of torque and clearance.
+REFINE = 16
+#: Relative level (of the limit) above which a torque sample is active and refined.
+ACTIVE_TORQUE = 0.9
+#: Clearance band (m) above the minimum within which samples are refined.
+ACTIVE_CLEARANCE = 0.01
+
+
+def sample_times(duration, sample_period):
+    """
+    Return the one sampling grid of a trajectory: published points, report, final check.
+
+    ``n = ceil(duration / sample_period)`` equal intervals (spacing <= sample_period), the
+    times rounded to the nanosecond of ``builtin_interfaces/Duration``. The first point is
+    at 0, the last exactly at ``duration`` (rounded), and the times strictly increase
+    whatever ``sample_period`` is.
+
+    Parameters
+    ----------
+    duration : float
+        Motion time (s).
+    sample_period : float
+        Largest spacing of the points (s).
+
+    Returns
+    -------
+    ndarray, shape (n + 1,)
+
+    """
+    if not (np.isfinite(duration) and duration > 0):
+        raise InvalidInputError(f'trajectory duration must be positive, got {duration}')
+    if not (np.isfinite(sample_period) and sample_period > 0):
+        raise InvalidInputError(f'sample_period must be positive, got {sample_period}')
+    n = max(int(np.ceil(duration / sample_period - 1e-9)), 1)
+    validation.check_point_count(duration, sample_period)   # the documented cap (issue 14)
+    t = np.round(np.linspace(0.0, duration, n + 1) * 1e9) * 1e-9
+    if np.any(np.diff(t) <= 0):
+        raise InvalidInputError(f'sample_period {sample_period} s is below the nanosecond '
+                                'resolution of time_from_start for this trajectory; use a '
+                                'larger one')
+    return t
+
+
+@dataclasses.dataclass
+class PublishedTrajectory:
+    """The points of the JointTrajectory, arrays of shape (n,) and (n, n_joints)."""
+
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    jerks: np.ndarray
+    efforts: np.ndarray
+
+
+def published_points(robot, spline, sample_period, index=0):
+    """
+    Evaluate the published points of candidate ``index`` on :func:`sample_times`.
+
+    At the end the spline is at rest; its ~1e-13 residual velocity and acceleration are set
+    to exactly 0 so the controller holds the goal.
+    """
+    t = sample_times(float(spline.duration[index]), float(sample_period))
+    n_cand = len(spline.duration)    # a SplineBatch, or any trajectory with its interface
+    states = spline.evaluate(np.broadcast_to(t, (n_cand, t.size)), 3)[:, index]
+    states = states.copy()
+    for m in (1, 2, 3):
+        tail = states[m][-1]
+        tail[np.abs(tail) < 1e-9] = 0.0
+    efforts = robot.inverse_dynamics(states[0], states[1], states[2])
+    return PublishedTrajectory(t=t, positions=states[0], velocities=states[1],
+                               accelerations=states[2], jerks=states[3], efforts=efforts)
+
+
+def jtc_quintics(points):
+    """
+    Quintic segments joint_trajectory_controller interpolates between the points.
+
+    Each segment matches position, velocity and acceleration at both of its ends.
+
+    Returns
+    -------
+    coeffs : ndarray, shape (6, n - 1, n_joints)
+        Ascending coefficients in the local time x in [0, dt].
+    dt : ndarray, shape (n - 1,)
+
+    """
+    t = points.t
+    dt = np.diff(t)[:, None]
+    p0, p1 = points.positions[:-1], points.positions[1:]
+    v0, v1 = points.velocities[:-1], points.velocities[1:]
+    a0, a1 = points.accelerations[:-1], points.accelerations[1:]
+    dp = p1 - p0
+    c3 = (20 * dp - (8 * v1 + 12 * v0) * dt - (3 * a0 - a1) * dt ** 2) / (2 * dt ** 3)
+    c4 = (-30 * dp + (14 * v1 + 16 * v0) * dt + (3 * a0 - 2 * a1) * dt ** 2) / (2 * dt ** 4)
+    c5 = (12 * dp - 6 * (v1 + v0) * dt - (a0 - a1) * dt ** 2) / (2 * dt ** 5)
+    return np.stack((p0, v0, a0 / 2, c3, c4, c5)), dt[:, 0]
+
+
+def jtc_evaluate(coeffs, dt, t_seg, x, order):
+    """Evaluate derivative ``order`` of the JTC quintics at local times x, (n_seg, n_x, n_j)."""
+    d = derivative_coefficients(coeffs, order)           # (6 - order, n_seg, n_j)
+    out = np.broadcast_to(d[-1][:, None, :], x.shape + (d.shape[-1],)).copy()
+    for k in range(d.shape[0] - 2, -1, -1):
+        out *= x[..., None]
+        out += d[k][:, None, :]
+    return out
+
+
+@dataclasses.dataclass
+class Verification:
+    """
+    Outcome of :func:`verify` for one trajectory.
+
+    Attributes
+    ----------
+    points : PublishedTrajectory
+    violations : dict of str -> float
+        Normalised violation per family (0 = satisfied), the max over the exact spline and the
+        JTC interpolation; collision in metres of penetration.
+    findings : dict of str -> Finding
+        Where each family is worst (spline or JTC, whichever is worse).
+    peaks : dict of str -> list of float
+        max |.| per joint of velocity, acceleration, jerk, torque over everything checked.
+    min_clearance : float or None
+        Smallest FCL clearance (m) over everything checked.
+    samples : TrajectorySamples
+        The spline samples of the check (for the repairs' time scales).
+
+    """
+
+    points: PublishedTrajectory
+    violations: dict
+    findings: dict
+    peaks: dict
+    min_clearance: float
+    samples: TrajectorySamples
+
+    @property
+    def ok(self):
+        return all(v <= TOLERANCE for v in self.violations.values())
+
+    def worst(self):
+        return max(self.violations, key=self.violations.get)
+
+
+def _refine_times(t_grid, active, n=REFINE):
+    """Return a dense grid on the intervals on both sides of every active sample."""
+    k = np.flatnonzero(active)
+    if k.size == 0:
+        return np.empty(0)
+    lo = t_grid[np.clip(k - 1, 0, t_grid.size - 1)]
+    hi = t_grid[np.clip(k + 1, 0, t_grid.size - 1)]
+    u = np.linspace(0.0, 1.0, 2 * n + 1)[1:-1]
+    return np.unique((lo[:, None] + u[None, :] * (hi - lo)[:, None]).ravel())
+
+
+def _local_peaks(values, level):
+    """Mark the samples that are local maxima of ``values`` (n,) at or above ``level``."""
+    left = np.r_[-np.inf, values[:-1]]
+    right = np.r_[values[1:], -np.inf]
+    return (values >= left) & (values >= right) & (values >= level)
+
+
+def verify(evaluator, spline, sample_period, collision=None, index=0):
+    """
+    Check candidate ``index`` of ``spline`` as it will be published.
+
+    Parameters
+    ----------
+    evaluator : TrajectoryEvaluator
+        Gives the robot, the limits and the constraint objects.
+    spline : SplineBatch
+        The trajectory (one candidate is checked).
+    sample_period : float
+        Spacing of the published points.
+    collision : CollisionModel, optional
+        FCL model for the clearance; None without obstacles.
+    index : int
+        Candidate of the batch.
+
+    Returns
+    -------
+    Verification
+
+    """
+    robot = evaluator.robot
+    if spline.times.shape[0] != 1:
+        spline = _select(spline, index)
+    points = published_points(robot, spline, sample_period)
+    t = points.t
+    lim = evaluator.limits
+
+    # --- 1. the exact spline ------------------------------------------------------------
+    ratio = np.abs(points.efforts) / lim.torque_max
+    active = np.zeros(t.size, bool)
+    for j in range(ratio.shape[1]):
+        active |= _local_peaks(ratio[:, j], ACTIVE_TORQUE * ratio[:, j].max())
+    probe = TrajectorySamples(spline, t[None], None, None)
+    acc = probe.extrema(2)
+    t_acc = np.concatenate((acc.t_hi.ravel(), acc.t_lo.ravel()))
+    extra = np.concatenate((_refine_times(t, active), t_acc))
+    clearance, t_near, near = None, np.empty(0), None
+    if collision is not None:
+        clearance = collision.clearance(points.positions)
+        near = _local_peaks(-clearance, -(clearance.min() + ACTIVE_CLEARANCE))
+        t_near = _refine_times(t, near)
+    # t_all = the points, then the torque refinement and acceleration extrema, then the
+    # clearance refinement.
+    t_all = np.concatenate((t, extra, t_near))[None]
+    states = spline.evaluate(t_all, 3)
+    states[:, 0, :t.size] = np.stack((points.positions, points.velocities,
+                                      points.accelerations, points.jerks))
+    q, qd, qdd = states[0, 0], states[1, 0], states[2, 0]
+    tau = np.concatenate((points.efforts, robot.inverse_dynamics(q[t.size:], qd[t.size:],
+                                                                 qdd[t.size:])))
+    gravity = gravity_torques(robot, q)
+    clear_all = None
+    if collision is not None:
+        clear_all = np.concatenate((clearance, np.full(extra.size, np.inf),
+                                    collision.clearance(q[t.size + extra.size:])))[None]
+    samples = TrajectorySamples(spline, t_all, states, tau[None], gravity=gravity[None],
+                                clearance=clear_all)
+    samples._extrema = probe._extrema
+    spline_ev = {c.name: float(c.margin(samples)[0]) for c in evaluator.constraints}
+    findings = {c.name: c.locate(samples) for c in evaluator.constraints}
+    if collision is None:
+        spline_ev['collision'] = 0.0
+
+    # --- 2. what the controller interpolates between the points -------------------------
+    coeffs, dt = jtc_quintics(points)
+    peaks_jtc = {}
+    jtc_ev = {}
+    lower, upper = robot.joint_limits
+    lo, hi, x_lo, x_hi = polynomial_range(coeffs, dt[:, None])
+    over = np.maximum((hi - upper) / (upper - lower), (lower - lo) / (upper - lower))
+    jtc_ev['joint_limits'] = float(over.max())
+    for order, name, limit in ((1, 'velocity', lim.velocity_max),
+                               (2, 'acceleration', lim.acceleration_max),
+                               (3, 'jerk', lim.jerk_max)):
+        lo, hi, x_lo, x_hi = polynomial_range(derivative_coefficients(coeffs, order),
+                                              dt[:, None])
+        peak = np.maximum(-lo, hi)                             # (n_seg, n_j)
+        peaks_jtc[name] = peak.max(axis=0)
+        jtc_ev[name] = float((peak / limit).max() - 1.0)
+        k, j = np.unravel_index(np.argmax(peak / limit), peak.shape)
+        if jtc_ev[name] > spline_ev[name]:
+            xk = x_hi[k, j] if hi[k, j] >= -lo[k, j] else x_lo[k, j]
+            findings[name] = dataclasses.replace(
+                findings[name], excess=jtc_ev[name], joint=int(j), time=float(t[k] + xk),
+                value=float(peak[k, j]), family=f'{name} (controller interpolation)')
+    # Torque and clearance of the quintic at interior points of the active segments.
+    seg = np.flatnonzero(active[:-1] | active[1:])
+    if collision is not None:
+        seg_c = np.flatnonzero(near[:-1] | near[1:])
+    x = np.linspace(0.0, 1.0, 6)[1:-1][None, :] * dt[:, None]
+    if seg.size:
+        qs = [jtc_evaluate(coeffs[:, seg], dt[seg], t[seg], x[seg], m) for m in range(3)]
+        tau_j = robot.inverse_dynamics(qs[0], qs[1], qs[2])
+        r = np.abs(tau_j) / lim.torque_max
+        jtc_ev['torque'] = float(r.max() - 1.0)
+        peaks_jtc['torque'] = np.abs(tau_j).reshape(-1, tau_j.shape[-1]).max(axis=0)
+        if jtc_ev['torque'] > spline_ev['torque']:
+            s, i, j = np.unravel_index(np.argmax(r), r.shape)
+            findings['torque'] = dataclasses.replace(
+                findings['torque'], excess=jtc_ev['torque'], joint=int(j),
+                time=float(t[seg[s]] + x[seg[s], i]), value=float(tau_j[s, i, j]),
+                family='torque (controller interpolation)')
+    min_clearance = None
+    if collision is not None:
+        min_clearance = float(np.min(clear_all))
+        if seg_c.size:
+            q_c = jtc_evaluate(coeffs[:, seg_c], dt[seg_c], t[seg_c], x[seg_c], 0)
+            c_j = collision.clearance(q_c)
+            jtc_ev['collision'] = float(-c_j.min())
+            if -c_j.min() > spline_ev['collision']:
+                s, i = np.unravel_index(np.argmin(c_j), c_j.shape)
+                findings['collision'] = dataclasses.replace(
+                    findings['collision'], excess=float(-c_j.min()),
+                    time=float(t[seg_c[s]] + x[seg_c[s], i]), value=float(c_j.min()),
+                    family='collision (controller interpolation)')
+            min_clearance = min(min_clearance, float(c_j.min()))
+
+    violations = {k: max(0.0, v, jtc_ev.get(k, -np.inf)) for k, v in spline_ev.items()}
+    peaks = {}
+    for order, name in ((1, 'velocity'), (2, 'acceleration'), (3, 'jerk')):
+        exact = samples.extrema(order).peak_abs()[0][0]
+        peaks[name] = np.maximum(exact, peaks_jtc[name]).tolist()
+    torque_peak = np.abs(tau).max(axis=0)
+    if 'torque' in peaks_jtc:
+        torque_peak = np.maximum(torque_peak, peaks_jtc['torque'])
+    peaks['torque'] = torque_peak.tolist()
+    return Verification(points=points, violations=violations, findings=findings, peaks=peaks,
+                        min_clearance=min_clearance, samples=samples)
+
+
+def _select(spline, index):
+    """Candidate ``index`` of a batch as a batch of one."""
+    return type(spline)(degree=spline.degree, knots=spline.knots[index:index + 1],
+                        control_points=spline.control_points[index:index + 1],
+                        times=spline.times[index:index + 1])
