@@ -5,10 +5,11 @@ Scenes: the thesis cases, T5/T7 and random multi-obstacle scenes; TOPP-RA (toppr
 the time-optimal reference for ``time``.
 
 For every plan: status, motion time, compute time of the trajectory stage, and the peak of
-every family as a percentage of its limit, all from ONE independent dense check at <= 1 ms:
-SciPy's BSpline (not our Taylor/extrema code) evaluates the returned spline, and the
-controller's quintics between the published points are sampled too; Eq. 5.55 by the
-sample-based rule (evaluator.stribeck_violation); clearance by FCL at the same samples.
+every family as a percentage of its limit, all from ONE independent dense check at <= 1 ms
+(``core/planning/dense_check.py``): SciPy's BSpline (not our Taylor/extrema code) evaluates
+the returned spline, SciPy's BPoly the controller's quintics between the published points;
+Eq. 5.55 by the sample-based rule (stribeck.stribeck_violation); clearance by FCL at the same
+samples.
 
 Random scenes: tool-down Cartesian start and goal in the thesis' working area, 1-3 obstacles
 (sphere, cylinder, cube, 4-10 cm) centred within 3 cm of the tool's straight segment. A scene
@@ -28,14 +29,12 @@ import time
 
 import numpy as np
 import yaml
-from scipy.interpolate import BSpline
 
 from rpc_planning.core.io import scenarios as rpc_io
 from rpc_planning.core.model.robot import RpcRobot
-from rpc_planning.core.planning.evaluator import stribeck_violation
-from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.planning.dense_check import dense_check
+from rpc_planning.core.planning.obstacles import obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
-from rpc_planning.core.planning.verify import jtc_evaluate, jtc_quintics, published_points
 
 OBJECTIVES = ('force', 'force_inertial', 'time', 'time_jerk')
 THESIS = ('case1_cube', 'case1_sphere', 'case1_cylinder', 'case2_cube', 'case2_sphere',
@@ -47,51 +46,12 @@ FAMILIES = ('joint_limits', 'velocity', 'velocity_min', 'acceleration', 'jerk', 
 
 def independent_check(robot, result, request, period=CHECK_PERIOD):
     """Peaks (% of limit) and violations of a planned trajectory, sampled every <= period."""
-    spline = result.spline
-    p = spline.degree
-    curve = BSpline(spline.knots[0], spline.control_points[0], p)
-    duration = float(spline.duration[0])
-    t = np.linspace(0.0, duration, int(np.ceil(duration / period)) + 1)
-    states = [curve.derivative(m)(t) if m else curve(t) for m in range(4)]
-    # What joint_trajectory_controller interpolates between the published points.
-    pts = published_points(robot, spline, float(request['options'].get('sample_period', 0.01)))
-    coeffs, dt = jtc_quintics(pts)
-    n_sub = max(int(np.ceil(dt.max() / period)), 1)
-    x = np.linspace(0.0, 1.0, n_sub + 1)[None, :] * dt[:, None]
-    jtc = [jtc_evaluate(coeffs, dt, pts.t[:-1], x, m).reshape(-1, 5) for m in range(4)]
-    lim = robot.limits
-    lower, upper = robot.joint_limits
-    peaks, worst = {}, {}
-    both = [np.concatenate((a, b)) for a, b in zip(states, jtc)]
-    q, qd, qdd, jerk = both
-    tau = robot.inverse_dynamics(q, qd, qdd)
-    span = upper - lower
-    worst['joint_limits'] = float(np.max(np.maximum(q - upper, lower - q) / span))
-    for name, value, limit in (('velocity', qd, lim.velocity_max),
-                               ('acceleration', qdd, lim.acceleration_max),
-                               ('jerk', jerk, lim.jerk_max), ('torque', tau, lim.torque_max)):
-        ratio = np.abs(value).max(axis=0) / limit
-        peaks[name] = float(100 * ratio.max())
-        worst[name] = float(ratio.max() - 1.0)
-    # Eq. 5.55 on samples over-estimates a dip by up to max|a| dt / 2 (|v| is Lipschitz with
-    # max|a|): a dip the optimiser brought to rest (m = 0) reads m <= max|a| dt / 2 > 0. Only
-    # an excess beyond that sampling bound counts as a violation.
-    per_joint = np.array([stribeck_violation(states[1][None][..., j:j + 1],
-                                             lim.velocity_min[j:j + 1])[0] for j in range(5)])
-    bound = np.abs(states[2]).max(axis=0) * (t[1] - t[0]) / 2 / lim.velocity_min
-    worst['velocity_min'] = float(np.max(per_joint - bound))
-    clearance = None
-    if request.get('obstacles'):
-        model = CollisionModel(robot, [obstacle_from_dict(o, i)
-                                       for i, o in enumerate(request['obstacles'])])
-        clearance = float(min(model.clearance(states[0]).min(), model.clearance(jtc[0]).min()))
-        worst['collision'] = -clearance
-    else:
-        worst['collision'] = -np.inf
-    violated = [k for k, v in worst.items() if v > 1e-9]
-    return {'peaks': peaks, 'violated': violated, 'clearance': clearance,
-            'velocity_min_sampled': float(per_joint.max()),
-            'n_samples': int(t.size + jtc[0].shape[0])}
+    obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request.get('obstacles', []))]
+    check = dense_check(robot, result.spline, result.trajectory, obstacles, period)
+    return {'peaks': check['peaks'], 'violated': check['violated'],
+            'clearance': check['clearance'], 'worst': check['worst'],
+            'velocity_min_sampled': check['velocity_min_sampled'],
+            'n_samples': check['n_samples']}
 
 
 def toppra_time(robot, q_way):
@@ -234,8 +194,9 @@ def table(paths):
                     seen.add((row['scene'], row['objective']))
                     rows.append(row)
     print('| scenes | objective | trajectory-stage OK | 0 violations (1 ms check) | median T [s] '
-          '| median compute [s] | peak v / a / j / tau [% of limit] (max) |')
-    print('|---|---|---|---|---|---|---|')
+          '| median compute [s] | peak range / v / a / j / tau [% of limit] (max) '
+          '| Eq. 5.55 worst excess | min clearance [mm] |')
+    print('|---|---|---|---|---|---|---|---|---|')
     for kind in ('thesis', 'random'):
         for objective in OBJECTIVES:
             sel = [r for r in rows if r['kind'] == kind and r['objective'] == objective
@@ -244,14 +205,18 @@ def table(paths):
                 continue
             ok = [r for r in sel if r['status'] == 'OK']
             clean = [r for r in ok if not r.get('violated')]
-            peak = {k: max((r['peaks'][k] for r in ok), default=float('nan'))
-                    for k in ('velocity', 'acceleration', 'jerk', 'torque')}
+            peak = {k: max((r['peaks'].get(k, np.nan) for r in ok), default=float('nan'))
+                    for k in ('joint_range', 'velocity', 'acceleration', 'jerk', 'torque')}
+            stribeck = max((r['worst']['velocity_min'] for r in ok if 'worst' in r),
+                           default=float('nan'))
+            clear = min((r['clearance'] for r in ok if r.get('clearance') is not None),
+                        default=float('nan'))
             print(f'| {kind} ({len(sel)}) | {objective} | {len(ok)}/{len(sel)} '
                   f'({100 * len(ok) / len(sel):.1f} %) | {len(clean)}/{len(ok)} | '
                   f'{np.median([r["duration_s"] for r in ok]) if ok else float("nan"):.3f} | '
                   f'{np.median([r["trajectory_s"] for r in ok]) if ok else float("nan"):.2f} | '
-                  f'{peak["velocity"]:.1f} / {peak["acceleration"]:.1f} / {peak["jerk"]:.1f} / '
-                  f'{peak["torque"]:.1f} |')
+                  + ' / '.join(f'{peak[k]:.1f}' for k in peak) +
+                  f' | {stribeck:.1e} | {1e3 * clear:.2f} |')
     tops = [r for r in rows if r['objective'] == 'time' and r['status'] == 'OK'
             and r.get('toppra_s')]
     if tops:

@@ -13,6 +13,7 @@ import yaml
 from rpc_planning.core.io import scenarios as rpc_io
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning import gradients
+from rpc_planning.core.planning.dense_check import dense_check
 from rpc_planning.core.planning.evaluator import CONSTRAINT_FAMILIES, LogScaledProblem, \
     TrajectoryEvaluator
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
@@ -91,7 +92,43 @@ def test_jacobian_matches_central_differences(robot, default_plans):
     eye = np.eye(x.size) * 1e-4
     central = (problem(x + eye)[0] - problem(x - eye)[0]) / 2e-4
     np.testing.assert_allclose(grad, central, rtol=1e-4)
-    assert jac.shape == (len(CONSTRAINT_FAMILIES), x.size)
+    # One constraint column per family and joint (collision: one), whose maximum per family is
+    # the evaluator's margin (the constraint objects, back-offs included).
+    n_j = q.shape[1]
+    assert jac.shape == ((len(CONSTRAINT_FAMILIES) - 1) * n_j + 1, x.size)
+    reference = evaluator(problem.to_intervals(x)[None]).margins
+    _, g0 = derivatives.margins(x[None])
+    for k, name in enumerate(CONSTRAINT_FAMILIES):
+        assert g0[0][derivatives.family == k].max() == pytest.approx(reference[name][0],
+                                                                     abs=1e-12)
+    # The constraint Jacobian agrees with central differences of the NumPy evaluator's
+    # per-joint margins (exact extrema, Eq. 5.55, torque) at a point away from the kinks of
+    # the maxima (x = 0.3 everywhere is one: T5's symmetric peaks tie there).
+    x = np.random.default_rng(9).random(x.size)
+    jac = derivatives.with_jacobian(x)[3]
+
+    def per_joint(xs):
+        out = []
+        for u in xs:
+            samples = evaluator.sample(problem.to_intervals(u)[None])
+            cols = []
+            for c in evaluator.constraints[:-1]:
+                if c.name == 'velocity_min':
+                    cols.append(c._dips(samples)[0][0].max(axis=1))
+                elif c.name == 'torque':
+                    cols.append((np.abs(samples.tau[0]) / c.limit).max(axis=0) - 1 + c.backoff)
+                elif c.name == 'joint_limits':
+                    ex = samples.extrema(0)
+                    cols.append(np.maximum((ex.hi[0] - c.upper) / c.range,
+                                           (c.lower - ex.lo[0]) / c.range).max(axis=0))
+                else:
+                    cols.append(samples.extrema(c.order).peak_abs()[0][0] / c.limit - 1)
+            out.append(np.concatenate(cols))
+        return np.array(out)
+    central_g = (per_joint(x + eye) - per_joint(x - eye)) / 2e-4     # (n_var, 6 n_j)
+    np.testing.assert_allclose(jac[:-1], central_g.T, rtol=1e-3, atol=1e-6)
+    assert np.any(per_joint(x[None])[0, 2 * n_j:3 * n_j] > 0)   # Eq. 5.55 is exercised
+    assert np.abs(jac[:-1]).max() > 0.1
 
 
 def test_default_is_within_one_percent_of_the_best(robot, default_plans):
@@ -122,18 +159,16 @@ def test_default_is_within_one_percent_of_the_best(robot, default_plans):
 
 
 def dense_violations(robot, result, obstacles, period=1e-4):
-    """Every limit and the FCL clearance on a 0.1 ms grid of the published spline."""
-    spline = result.spline
-    duration = float(spline.duration[0])
-    t = np.linspace(0.0, duration, int(np.ceil(duration / period)) + 1)[None]
-    states = spline.evaluate(t, 3)[:, 0]
-    tau = robot.inverse_dynamics(states[0], states[1], states[2])
-    evaluator = TrajectoryEvaluator(robot, np.asarray(result.trajectory['waypoints']),
-                                    degree=result.trajectory['degree'])
-    violations = evaluator.evaluate_samples(t, states[:, None], tau[None]).violations
-    clearance = CollisionModel(robot, obstacles).min_clearance(states[0]) if obstacles \
-        else np.inf
-    return {k: float(v[0]) for k, v in violations.items()}, clearance
+    """
+    Violated families and the FCL clearance by the independent dense check (0.1 ms grid).
+
+    SciPy's BSpline on the published spline and BPoly on what the controller interpolates
+    between the published points (``dense_check``), not the optimiser's or the final
+    check's code.
+    """
+    check = dense_check(robot, result.spline, result.trajectory, obstacles, period)
+    clearance = np.inf if check['clearance'] is None else check['clearance']
+    return {k: check['worst'][k] for k in check['violated']}, clearance
 
 
 @pytest.mark.parametrize('name', THESIS)
@@ -152,7 +187,7 @@ def test_default_plan_never_violates_between_samples(robot, default_plans, name)
     obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(scenario(name).get(
         'obstacles', []))]
     violations, clearance = dense_violations(robot, result, obstacles)
-    assert all(v == 0.0 for v in violations.values()), violations
+    assert not violations, violations
     assert clearance > 0.0
     if obstacles:
         assert clearance <= result.min_clearance_m + 1e-12
@@ -171,7 +206,7 @@ def test_fine_recheck_tightens_active_limits(robot):
         obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(scenario(name).get(
             'obstacles', []))]
         violations, clearance = dense_violations(robot, result, obstacles)
-        assert all(v == 0.0 for v in violations.values()), (name, violations)
+        assert not violations, (name, violations)
         assert clearance > 0.0
 
 
@@ -196,11 +231,16 @@ def test_warm_replan_reuses_the_path_and_stays_safe(robot, default_plans):
     assert hot.path.get('reused') is True
     assert hot.algorithm['evaluations'] < cold.algorithm['evaluations']
     np.testing.assert_allclose(hot.trajectory['positions'][0], states[0], atol=1e-9)
-    # A warm start trades a little objective for latency (docs/benchmarks.md: <= 7 %).
-    assert hot.objective['value'] <= 1.05 * cold.objective['value']
+    # Reusing the path trades a little objective for latency (docs/benchmarks.md: <= 7 %);
+    # on the reused path itself the warm start finds the optimum of PSO and SLSQP.
+    assert hot.objective['value'] <= 1.07 * cold.objective['value']
+    same_path = {'waypoints': {'joint': hot.path['joint']}, 'obstacles': moved['obstacles']}
+    best = min(plan(dict(copy.deepcopy(same_path), options={'algorithm': algorithm}), robot,
+                    start_state=start_state).objective['value'] for algorithm in ('pso', 'slsqp'))
+    assert hot.objective['value'] <= 1.001 * best
     obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(moved['obstacles'])]
     violations, clearance = dense_violations(robot, hot, obstacles)
-    assert all(v == 0.0 for v in violations.values()) and clearance > 0
+    assert not violations and clearance > 0
 
 
 def test_path_is_not_reused_through_a_new_obstacle(robot, default_plans):

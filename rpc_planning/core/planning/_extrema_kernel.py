@@ -96,6 +96,66 @@ def unit_roots_chain(c, n, chain, roots, counts):
 
 
 @numba.njit(cache=True, nogil=True)
+def pascal(n):
+    """Binomial coefficients C(i, k), i, k <= n, shape (n + 1, n + 1) (0 above the diagonal)."""
+    binom = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        binom[i, 0] = 1.0
+        for k in range(1, i + 1):
+            binom[i, k] = binom[i - 1, k - 1] + binom[i - 1, k]
+    return binom
+
+
+@numba.njit(cache=True, nogil=True)
+def _hull(c, deg, binom):
+    """Smallest and largest Bernstein coefficient of c (degree deg) on [0, 1]."""
+    b_lo, b_hi = np.inf, -np.inf
+    for i in range(deg + 1):
+        s = 0.0
+        for k in range(i + 1):
+            s += binom[i, k] / binom[deg, k] * c[k]
+        b_lo = min(b_lo, s)
+        b_hi = max(b_hi, s)
+    return b_lo, b_hi
+
+
+@numba.njit(cache=True, nogil=True)
+def column_range(c, deg, band_lo, band_hi, binom, d, chain, roots, counts):
+    """
+    Exact (lo, hi, u_lo, u_hi) of one polynomial c[0..deg] (ascending in u) on [0, 1].
+
+    If its Bernstein hull lies strictly inside (band_lo, band_hi) the hull is returned.
+    ``d``, ``chain``, ``roots``, ``counts`` are scratch (see :func:`unit_roots_chain`).
+    """
+    v0 = c[0]
+    v1 = 0.0
+    for k in range(deg + 1):
+        v1 += c[k]
+    if v0 <= v1:
+        lo, u_lo, hi, u_hi = v0, 0.0, v1, 1.0
+    else:
+        lo, u_lo, hi, u_hi = v1, 1.0, v0, 0.0
+    if deg < 2:
+        return lo, hi, u_lo, u_hi
+    b_lo, b_hi = _hull(c, deg, binom)
+    if b_lo > band_lo and b_hi < band_hi:
+        return b_lo, b_hi, u_lo, u_hi
+    if b_lo >= lo and b_hi <= hi:
+        return lo, hi, u_lo, u_hi
+    for k in range(deg):
+        d[k] = (k + 1) * c[k + 1]
+    n_r = unit_roots_chain(d, deg - 1, chain, roots, counts)
+    for r in range(n_r):
+        u = roots[deg - 1, r]
+        v = _horner(c, deg, u)
+        if v < lo:
+            lo, u_lo = v, u
+        if v > hi:
+            hi, u_hi = v, u
+    return lo, hi, u_lo, u_hi
+
+
+@numba.njit(cache=True, nogil=True)
 def range_kernel(scaled, band_lo, band_hi, lo, hi, u_lo, u_hi):
     """
     Exact min/max on [0, 1] of each column of ``scaled`` (deg + 1, N), ascending in u.
@@ -103,51 +163,62 @@ def range_kernel(scaled, band_lo, band_hi, lo, hi, u_lo, u_hi):
     Columns whose Bernstein hull lies strictly inside (band_lo, band_hi) report the hull.
     """
     deg = scaled.shape[0] - 1
-    n_col = scaled.shape[1]
     c = np.empty(deg + 1)
     d = np.empty(deg + 1)
     chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
     roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
     counts = np.zeros(MAX_DEGREE + 1, np.int64)
-    binom = np.ones((deg + 1, deg + 1))
-    for i in range(deg + 1):
-        for k in range(1, i + 1):
-            binom[i, k] = binom[i - 1, k - 1] + (binom[i - 1, k] if k < i else 0.0)
-    for col in range(n_col):
+    binom = pascal(deg)
+    for col in range(scaled.shape[1]):
         for k in range(deg + 1):
             c[k] = scaled[k, col]
-        v0 = c[0]
-        v1 = 0.0
-        for k in range(deg + 1):
-            v1 += c[k]
-        if v0 <= v1:
-            lo[col], u_lo[col], hi[col], u_hi[col] = v0, 0.0, v1, 1.0
-        else:
-            lo[col], u_lo[col], hi[col], u_hi[col] = v1, 1.0, v0, 0.0
-        if deg < 2:
-            continue
-        b_lo, b_hi = np.inf, -np.inf
-        for i in range(deg + 1):
-            s = 0.0
-            for k in range(i + 1):
-                s += binom[i, k] / binom[deg, k] * c[k]
-            b_lo = min(b_lo, s)
-            b_hi = max(b_hi, s)
-        if b_lo > band_lo[col] and b_hi < band_hi[col]:
-            lo[col], hi[col] = b_lo, b_hi
-            continue
-        if b_lo >= lo[col] and b_hi <= hi[col]:
-            continue
-        for k in range(deg):
-            d[k] = (k + 1) * c[k + 1]
-        n_r = unit_roots_chain(d, deg - 1, chain, roots, counts)
-        for r in range(n_r):
-            u = roots[deg - 1, r]
-            v = _horner(c, deg, u)
-            if v < lo[col]:
-                lo[col], u_lo[col] = v, u
-            if v > hi[col]:
-                hi[col], u_hi[col] = v, u
+        lo[col], hi[col], u_lo[col], u_hi[col] = column_range(
+            c, deg, band_lo[col], band_hi[col], binom, d, chain, roots, counts)
+
+
+@numba.njit(cache=True, nogil=True)
+def column_critical(c, deg, band, binom, d, chain, roots, counts, u_out, value_out, curv_out):
+    """
+    Critical points in [0, 1] of one polynomial c[0..deg] (ascending in u).
+
+    Skipped (all NaN) when its Bernstein hull stays outside (-band, band). Writes the roots
+    of the derivative to u_out (>= deg + 1 entries, NaN-padded), the value there and the
+    second derivative (in u).
+    """
+    for r in range(u_out.shape[0]):
+        u_out[r] = np.nan
+        value_out[r] = np.nan
+        curv_out[r] = np.nan
+    b_lo, b_hi = _hull(c, deg, binom)
+    if b_lo >= band or b_hi <= -band or deg < 2:
+        return
+    for k in range(deg):
+        d[k] = (k + 1) * c[k + 1]
+    n_r = unit_roots_chain(d, deg - 1, chain, roots, counts)
+    # A root at a span end (a knot) may lose its sign change to round-off across the two
+    # spans: take an end where the derivative vanishes to round-off as a root too.
+    scale = 0.0
+    for k in range(deg):
+        scale = max(scale, abs(d[k]))
+    tol = 1e-12 * scale
+    d1 = _horner(d, deg - 1, 1.0)
+    if abs(d[0]) <= tol and (n_r == 0 or roots[deg - 1, 0] != 0.0) and n_r < u_out.shape[0]:
+        for r in range(n_r, 0, -1):
+            roots[deg - 1, r] = roots[deg - 1, r - 1]
+        roots[deg - 1, 0] = 0.0
+        n_r += 1
+    if abs(d1) <= tol and (n_r == 0 or roots[deg - 1, n_r - 1] != 1.0) and \
+            n_r < u_out.shape[0]:
+        roots[deg - 1, n_r] = 1.0
+        n_r += 1
+    for r in range(n_r):
+        u = roots[deg - 1, r]
+        u_out[r] = u
+        value_out[r] = _horner(c, deg, u)
+        dd = 0.0
+        for k in range(deg - 1, 0, -1):
+            dd = dd * u + k * d[k]
+        curv_out[r] = dd
 
 
 @numba.njit(cache=True, nogil=True)
@@ -160,57 +231,14 @@ def critical_kernel(scaled, band, u_out, value_out, curv_out):
     derivative (in u).
     """
     deg = scaled.shape[0] - 1
-    n_col = scaled.shape[1]
     c = np.empty(deg + 1)
     d = np.empty(deg + 1)
     chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
     roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
     counts = np.zeros(MAX_DEGREE + 1, np.int64)
-    binom = np.ones((deg + 1, deg + 1))
-    for i in range(deg + 1):
-        for k in range(1, i + 1):
-            binom[i, k] = binom[i - 1, k - 1] + (binom[i - 1, k] if k < i else 0.0)
-    for col in range(n_col):
-        for r in range(u_out.shape[1]):
-            u_out[col, r] = np.nan
-            value_out[col, r] = np.nan
-            curv_out[col, r] = np.nan
+    binom = pascal(deg)
+    for col in range(scaled.shape[1]):
         for k in range(deg + 1):
             c[k] = scaled[k, col]
-        b_lo, b_hi = np.inf, -np.inf
-        for i in range(deg + 1):
-            s = 0.0
-            for k in range(i + 1):
-                s += binom[i, k] / binom[deg, k] * c[k]
-            b_lo = min(b_lo, s)
-            b_hi = max(b_hi, s)
-        if b_lo >= band[col] or b_hi <= -band[col] or deg < 2:
-            continue
-        for k in range(deg):
-            d[k] = (k + 1) * c[k + 1]
-        n_r = unit_roots_chain(d, deg - 1, chain, roots, counts)
-        # A root at a span end (a knot) may lose its sign change to round-off across the two
-        # spans: take an end where the derivative vanishes to round-off as a root too.
-        scale = 0.0
-        for k in range(deg):
-            scale = max(scale, abs(d[k]))
-        tol = 1e-12 * scale
-        d1 = _horner(d, deg - 1, 1.0)
-        if abs(d[0]) <= tol and (n_r == 0 or roots[deg - 1, 0] != 0.0) and \
-                n_r < u_out.shape[1]:
-            for r in range(n_r, 0, -1):
-                roots[deg - 1, r] = roots[deg - 1, r - 1]
-            roots[deg - 1, 0] = 0.0
-            n_r += 1
-        if abs(d1) <= tol and (n_r == 0 or roots[deg - 1, n_r - 1] != 1.0) and \
-                n_r < u_out.shape[1]:
-            roots[deg - 1, n_r] = 1.0
-            n_r += 1
-        for r in range(n_r):
-            u = roots[deg - 1, r]
-            u_out[col, r] = u
-            value_out[col, r] = _horner(c, deg, u)
-            dd = 0.0
-            for k in range(deg - 1, 0, -1):
-                dd = dd * u + k * d[k]
-            curv_out[col, r] = dd
+        column_critical(c, deg, band[col], binom, d, chain, roots, counts, u_out[col],
+                        value_out[col], curv_out[col])

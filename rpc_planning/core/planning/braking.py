@@ -23,7 +23,8 @@ import dataclasses
 
 import numpy as np
 
-from rpc_planning.core.planning.replan import first_contact, grid
+from rpc_planning.core.planning.replan import first_contact
+from rpc_planning.core.planning.verify import published_times
 
 
 # Braking durations tried, shortest first [s]: 10 ms to 8 s, 12 % apart.
@@ -261,7 +262,7 @@ class BrakeTable:
     """
 
     def __init__(self, robot, spline, step=0.05):
-        self.taus = grid(0.0, float(spline.duration[0]), step)
+        self.taus = published_times(float(spline.duration[0]), step)
         values = [shortest_brake(robot, spline, float(tau)) for tau in self.taus]
         self.values = np.array([np.inf if v is None else v for v in values])
 

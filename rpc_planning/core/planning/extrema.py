@@ -173,5 +173,9 @@ def critical_points(spline, order, band=None):
     critical_kernel(scaled, width, u, value, curvature)
     u = u.reshape(shape + (-1,))
     t = np.broadcast_to(starts[..., None, None], u.shape) + u * length[..., None]
-    return (t, value.reshape(u.shape),
-            curvature.reshape(u.shape) / length[..., None] ** 2)
+    # A zero-length span (the double knot of a degree-5 spline through two waypoints) has no
+    # interior: its curvature stays NaN (no critical point to report).
+    span = np.broadcast_to(length[..., None], u.shape)
+    curvature = np.divide(curvature.reshape(u.shape), span ** 2,
+                          out=np.full(u.shape, np.nan), where=span > 0)
+    return t, value.reshape(u.shape), curvature

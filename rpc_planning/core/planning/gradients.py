@@ -9,7 +9,8 @@ h = h_lower (h_upper / h_lower)^u. :class:`DerivativeProblem` returns, for one u
 the margin of every constraint family (``evaluator.CONSTRAINT_FAMILIES``, <= 0 satisfied) and
 their Jacobians by forward differences evaluated in one batch of n + 1 candidates. With a
 :class:`~rpc_planning.core.planning.evaluator.TrajectoryEvaluator` behind the problem, that batch
-goes through the compiled kernel ``_trajectory_kernel.evaluate_batch`` (~20 us a candidate);
+goes through the compiled kernel ``_trajectory_kernel.evaluate_batch`` (the constraint
+objects' margins, exact extrema included);
 any other problem goes through its own batched ``detailed`` call. Either way one derivative
 costs about one evaluation call, not n + 1 of them.
 
@@ -31,14 +32,14 @@ STEP = 1e-7
 MAXITER = 60
 STARTS = 3
 #: The solution is re-checked on FINE x (n_samples - 1) + 1 samples and must keep SLACK there
-#: (relative margin); where it does not, that family's constraint is tightened by what the
-#: optimiser's samples missed and SLSQP resumes from the solution (at most REFINE rounds).
+#: (relative margin); where a sampled family (torque, collision) does not, its constraint is
+#: tightened by what the optimiser's samples missed and SLSQP resumes from the solution (at
+#: most REFINE rounds). The other families are exact extrema and need no refinement.
 FINE = 16
 SLACK = 1e-5
 REFINE = 3
-#: Families with a signed margin (joint_limits, velocity, acceleration, jerk, torque).
-TIGHTENABLE = np.array([k in ('joint_limits', 'velocity', 'acceleration', 'jerk', 'torque')
-                        for k in CONSTRAINT_FAMILIES])
+#: The families evaluated on samples (the others are exact per-span extrema).
+TIGHTENABLE = np.array([k in ('torque', 'collision') for k in CONSTRAINT_FAMILIES])
 
 
 class CompiledEvaluation:
@@ -74,8 +75,10 @@ class CompiledEvaluation:
             np.asarray(lim.torque_max, float))
         self.objective_code = kernel.OBJECTIVE_CODES[evaluator.objective_name]
         self.time_weight = float(evaluator.time_weight)
-        self.checks = np.array([collision_row(c) for c in evaluator.collision_checks],
-                               dtype=float).reshape(-1, 8)
+        collision = evaluator.constraints[CONSTRAINT_FAMILIES.index('collision')]
+        self.checks = np.array([collision_row(c) + [allowed] for c, allowed in
+                                zip(evaluator.collision_checks, collision.allowance)],
+                               dtype=float).reshape(-1, 9)
 
     @staticmethod
     def supported(evaluator):
@@ -92,23 +95,41 @@ class CompiledEvaluation:
                 and evaluator.objective_name in OBJECTIVE_CODES
                 and all(type(c) is JointSpaceCollision for c in evaluator.collision_checks))
 
-    def __call__(self, h, n_samples=None):
+    def __call__(self, h, n_samples=None, per_joint=False):
         """
         Evaluate the objective (n,) and margins (n, 7) of intervals h (n, n_int).
 
-        On the evaluator's samples or on ``n_samples`` (odd) uniform samples.
+        The margins of the evaluator's constraint objects, back-offs included (what
+        ``TrajectoryEvaluator.__call__`` returns), on the evaluator's samples or on
+        ``n_samples`` (odd) uniform samples (only torque and collision depend on them). With
+        ``per_joint`` the margins are (n, 6 n_joints + 1): families 0-5 per joint, then
+        collision (:data:`FAMILY_OF_COLUMN` maps them back), whose maximum per family is the
+        family margin.
         """
         h = np.ascontiguousarray(np.atleast_2d(h), dtype=float)
         objective = np.empty(h.shape[0])
         margins = np.empty((h.shape[0], self.kernel.N_FAMILIES))
+        n_j = self.args[0].shape[1]
+        joints = np.empty((h.shape[0], self.kernel.N_FAMILIES - 1, n_j))
         a = self.args
         n_t = a[4] if n_samples is None else int(n_samples) | 1
         self.kernel.evaluate_batch(a[0], h, a[1], a[2], a[3], n_t, a[5], a[6], a[7], a[8],
                                    a[9], a[10], a[11], a[12], a[13], a[14], a[15], a[16],
                                    self.objective_code, self.time_weight, self.checks,
-                                   objective, margins)
+                                   objective, margins, joints)
         self.evaluator.evaluations += h.shape[0]
-        return objective, margins
+        # The optimiser's back-offs, read at every call: the repairs raise them in place.
+        backoff = np.array([c.backoff for c in self.evaluator.constraints])
+        if per_joint:
+            margins = np.concatenate((joints.reshape(h.shape[0], -1), margins[:, -1:]), axis=1)
+            return objective, margins + backoff[family_of_column(n_j)]
+        return objective, margins + backoff
+
+
+def family_of_column(n_joints):
+    """Family index of every per-joint margin column (CompiledEvaluation, per_joint)."""
+    return np.r_[np.repeat(np.arange(len(CONSTRAINT_FAMILIES) - 1), n_joints),
+                 len(CONSTRAINT_FAMILIES) - 1]
 
 
 def collision_row(check):
@@ -144,29 +165,32 @@ class DerivativeProblem:
                 CompiledEvaluation.supported(evaluator):
             self.compiled = CompiledEvaluation(evaluator)
         self.evaluations = 0
-        #: Added to the margins: tightening found by :meth:`fine_margins` (one per family).
+        #: Family of every constraint column: with the kernel one column per family and joint
+        #: (the maximum over joints is a kink SLSQP stalls on when two joints are active).
+        self.family = np.arange(len(CONSTRAINT_FAMILIES)) if self.compiled is None else \
+            family_of_column(self.compiled.args[0].shape[1])
+        self.tightenable = TIGHTENABLE[self.family]
+        #: Added to the margins: tightening found by :meth:`fine_margins` (one per column).
         self.offset = 0.0
-        #: Samples per candidate (None: the evaluator's); raised when a family that cannot be
-        #: tightened (the Stribeck rule) fails between the optimiser's samples.
-        self.n_samples = None
 
     def margins(self, x):
-        """Objective (n,) and family margins (n, n_families) of a batch x (n, n_var)."""
+        """Objective (n,) and constraint margins (n, n_columns) of a batch x (n, n_var)."""
         x = np.atleast_2d(x)
         self.evaluations += x.shape[0]
         if self.compiled is not None:
-            objective, margins = self.compiled(self.problem.to_intervals(x), self.n_samples)
+            objective, margins = self.compiled(self.problem.to_intervals(x), per_joint=True)
         else:
             objective, _, margins = self.problem.detailed(x)
         return np.asarray(objective, float), np.asarray(margins, float) + self.offset
 
     def fine_margins(self, x):
-        """Margins (n_families,) of one point on the FINE grid (None without the kernel)."""
+        """Margins (n_columns,) of one point on the FINE grid (None without the kernel)."""
         if self.compiled is None:
             return None
         self.evaluations += 1
         n_fine = FINE * (self.compiled.args[4] - 1) + 1
-        return self.compiled(self.problem.to_intervals(np.atleast_2d(x)), n_fine)[1][0]
+        return self.compiled(self.problem.to_intervals(np.atleast_2d(x)), n_fine,
+                             per_joint=True)[1][0]
 
     def with_jacobian(self, x):
         """
@@ -183,7 +207,7 @@ class DerivativeProblem:
         return f[0], g[0], (f[1:] - f[0]) / step, ((g[1:] - g[0]) / step[:, None]).T
 
 
-def _starts(derivatives, lower, upper, rng, n_ray=24, n_random=32):
+def _starts(derivatives, lower, upper, rng, n_ray=24, n_random=128):
     """
     Pick the starting points: the best feasible members of the time-scaling ray and a batch.
 
@@ -316,31 +340,20 @@ def minimize(problem, bounds, rng, settings):
             iterations += nit
             if _better(f, v, best[1], best[2]):
                 best = (x, f, v)
-    # Peaks between the optimiser's samples: re-check on the fine grid, tighten and resume.
+    # Torque and collision peaks between the optimiser's samples (the other families are
+    # exact): re-check on the fine grid, tighten what the samples missed and resume.
     for _ in range(REFINE):
         if best[2] > 0:
             break
         fine = derivatives.fine_margins(best[0])
         if fine is None:
             break
-        # Only the signed margins can be tightened; velocity_min and collision are >= 0 by
-        # construction (0 = satisfied) and stay with the dense re-check.
-        short = TIGHTENABLE & (fine > -SLACK)
-        if not np.any(short):
-            if np.any(~TIGHTENABLE & (fine > 0)) and derivatives.n_samples is None and \
-                    derivatives.compiled is not None:
-                # The Stribeck rule (or a collision range) fails between the samples: its
-                # margin is 0 when satisfied, so optimise on 4x the samples from here on.
-                derivatives.n_samples = 4 * (derivatives.compiled.args[4] - 1) + 1
-                x, f, v, nit = _slsqp(derivatives, best[0], maxiter)
-                iterations += nit
-                if v <= 0:
-                    best = (x, f, v)
-                    continue
-            break
         coarse = derivatives.margins(best[0][None])[1][0] - derivatives.offset
+        short = derivatives.tightenable & (fine > -SLACK) & (fine > coarse)
+        if not np.any(short):
+            break
         derivatives.offset = np.maximum(derivatives.offset, np.where(
-            short, np.clip(fine - coarse, 0.0, None) + 2 * SLACK, 0.0))
+            short, fine - coarse + 2 * SLACK, 0.0))
         x, f, v, nit = _slsqp(derivatives, best[0], maxiter)
         iterations += nit
         if v > 0:
@@ -348,20 +361,6 @@ def minimize(problem, bounds, rng, settings):
         if v > 0:
             break
         best = (x, f, v)
-    fine = derivatives.fine_margins(best[0]) if best[2] <= 0 else None
-    if fine is not None and np.any(~TIGHTENABLE & (fine > 0)):
-        # Still failing between the samples (the Stribeck rule; e.g. a replan from a moving
-        # state): what the old default did, the thesis' PSO on the problem itself.
-        from rpc_planning.core.planning.optim import pso
-        seeded = pso.SwarmSettings(iterations=settings.iterations, tol_cov=settings.tol_cov,
-                                   tol_fp=settings.tol_fp, should_stop=settings.should_stop,
-                                   time_budget_s=settings.time_budget_s)
-        found = pso.minimize(problem, (lower, upper), rng, seeded)
-        iterations += found.iterations
-        if found.x is not None and found.violation <= 0:
-            fine_found = derivatives.fine_margins(found.x)
-            if not np.any(~TIGHTENABLE & (fine_found > 0)):
-                best = (found.x, found.objective, found.violation)
     return Result(x=best[0], objective=best[1], violation=best[2], iterations=iterations,
                   evaluations=derivatives.evaluations,
                   stop_reason=StopReason.LOCAL_OPTIMUM,

@@ -356,7 +356,7 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None):
               'min_clearance_m': ver.min_clearance}
     if not outcome.ok:
         status, failure, message = Status.INFEASIBLE, Failure.DENSE_LIMITS, outcome.message
-        if ver.worst() == 'collision':
+        if ver.worst() == 'collision' and not outcome.between_points:
             status, failure = Status.PLANNING_FAILED, Failure.DENSE_COLLISION
             message = (f'the trajectory passes {violations["collision"]:.4f} m into an '
                        f'obstacle; add via points around it ({outcome.message})')

@@ -44,6 +44,9 @@ class CheckOutcome:
     ok : bool
     message : str
         ``'trajectory planned'`` or which constraints fail, where and by how much.
+    between_points : bool
+        The refusal is only about the controller's interpolation between the published
+        points (the spline itself holds): the message names a sample_period that works.
 
     """
 
@@ -53,6 +56,7 @@ class CheckOutcome:
     repairs: list
     ok: bool
     message: str
+    between_points: bool = False
 
 
 def describe(verification, joint_names, families=None):
@@ -131,6 +135,11 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
             continue
         if reoptimise is None:
             break
+        if all(c.name in ver.between_points_only() for c in geometric):
+            # Only the controller's interpolation between the points leaves the joint range
+            # or enters an obstacle: no timing of the spline fixes that, denser points do.
+            return _refuse_between_points(evaluator, h, sample_period, collision, check, ver,
+                                          repairs)
         for c in bad:
             if c.has_slack:
                 c.backoff += COLLISION_BACKOFF_STEP if c.name == 'collision' else \
@@ -148,9 +157,36 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
     spline = ver.samples.spline
     if ver.ok:
         return CheckOutcome(h, spline, ver, repairs, True, 'trajectory planned')
+    if set(ver.between_points_only()) == {k for k, v in ver.violations.items()
+                                          if v > TOLERANCE}:
+        return _refuse_between_points(evaluator, h, sample_period, collision, check, ver,
+                                      repairs)
     return CheckOutcome(h, spline, ver, repairs, False,
                         f'the final check of the trajectory fails after {len(repairs)} '
                         f'repairs: {describe(ver, names)}')
+
+
+def _refuse_between_points(evaluator, h, sample_period, collision, check, ver, repairs):
+    """
+    Refuse a trajectory that breaks a limit only between its published points.
+
+    Names the largest sample_period (halving, down to 1/128 of the requested one) at which
+    the same trajectory passes the check.
+    """
+    period, works = float(sample_period), None
+    for _ in range(7):
+        period /= 2.0
+        if check(evaluator, h, period, collision).ok:
+            works = period
+            break
+    advice = f'use sample_period <= {works:.3g} s' if works is not None else \
+        'use a much smaller sample_period'
+    families = ver.between_points_only()
+    message = (f'joint_trajectory_controller interpolates between the published points '
+               f'({float(sample_period):g} s apart) outside the limits: '
+               f'{describe(ver, list(evaluator.robot.joint_names), families)}; {advice}')
+    return CheckOutcome(h, ver.samples.spline, ver, repairs, False, message,
+                        between_points=True)
 
 
 def describe_candidate(evaluator, h):

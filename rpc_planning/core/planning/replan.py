@@ -15,12 +15,7 @@ ROS-free; the planner node calls it when the obstacle set changes while a trajec
 import numpy as np
 
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY
-
-
-def grid(t_from, t_to, period):
-    """Sample times from t_from to t_to (both included) about ``period`` apart."""
-    n = max(int(np.ceil((t_to - t_from) / period - 1e-9)), 1)
-    return np.linspace(t_from, t_to, n + 1)
+from rpc_planning.core.planning.verify import published_times
 
 
 def _link_capsule(geom):
@@ -105,7 +100,7 @@ def clearance_profile(trajectory, collision, t_from, period, clearance, stop_bel
     bound: only the part before a contact matters to a stop).
     """
     end = float(trajectory.duration[0])
-    t = grid(min(t_from, end), end, period)
+    t = published_times(end, period, t_from)
     q = trajectory.evaluate(t[None], 0)[0, 0]
     return t, clearance_along(collision.robot, collision, q, clearance,
                               first_only=stop_below is not None, stop_below=stop_below)
@@ -144,7 +139,7 @@ def first_contact(trajectory, collision, t_from, period, clearance=0.0):
 
     """
     end = float(trajectory.duration[0])
-    t = grid(min(t_from, end), end, period)
+    t = published_times(end, period, t_from)
     q = trajectory.evaluate(t[None], 0)[0, 0]
     gaps = clearance_along(collision.robot, collision, q, clearance, first_only=True)
     below = np.flatnonzero(gaps < clearance)
@@ -253,7 +248,7 @@ def remaining_waypoints(robot, trajectory, waypoints, t_from, period=0.01):
     points = [list(p) for p in waypoints[key]]
     if len(points) <= 2:
         return dict(waypoints)
-    t = grid(0.0, float(trajectory.duration[0]), period)
+    t = published_times(float(trajectory.duration[0]), period)
     q = trajectory.evaluate(t[None], 0)[0, 0]
     here = q if key == 'joint' else robot.tool_position(q)
     kept, first = [], 0

@@ -35,6 +35,8 @@ REFINE = 16
 ACTIVE_TORQUE = 0.9
 #: Clearance band (m) above the minimum within which samples are refined.
 ACTIVE_CLEARANCE = 0.01
+#: Largest spacing (s) of the sampled torque and clearance checks, whatever sample_period is.
+CHECK_PERIOD = 0.01
 
 
 def sample_times(duration, sample_period):
@@ -70,6 +72,24 @@ def sample_times(duration, sample_period):
                                 'resolution of time_from_start for this trajectory; use a '
                                 'larger one')
     return t
+
+
+def published_times(duration, sample_period, t_from=0.0):
+    """
+    Return the published times still ahead at ``t_from``: ``t_from``, then later points.
+
+    What the controller executes from ``t_from`` on (the replanner's remaining-trajectory
+    checks and the brake table use it, so they check the published grid itself).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Strictly increasing, last = the end of :func:`sample_times`.
+
+    """
+    t = sample_times(duration, sample_period)
+    t_from = min(max(float(t_from), 0.0), float(t[-1]))
+    return np.concatenate(([t_from], t[t > t_from]))
 
 
 @dataclasses.dataclass
@@ -157,6 +177,8 @@ class Verification:
         Smallest FCL clearance (m) over everything checked.
     samples : TrajectorySamples
         The spline samples of the check (for the repairs' time scales).
+    spline_violations : dict of str -> float
+        The same on the exact spline alone (1.), without the controller's interpolation.
 
     """
 
@@ -166,6 +188,12 @@ class Verification:
     peaks: dict
     min_clearance: float
     samples: TrajectorySamples
+    spline_violations: dict = dataclasses.field(default_factory=dict)
+
+    def between_points_only(self):
+        """Families violated only by the controller's interpolation between the points."""
+        return [k for k, v in self.violations.items()
+                if v > TOLERANCE and self.spline_violations.get(k, 0.0) <= TOLERANCE]
 
     @property
     def ok(self):
@@ -223,33 +251,42 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     lim = evaluator.limits
 
     # --- 1. the exact spline ------------------------------------------------------------
-    ratio = np.abs(points.efforts) / lim.torque_max
-    active = np.zeros(t.size, bool)
+    # Torque and clearance are sampled: on the published points, or, when they are sparser
+    # than CHECK_PERIOD, on a CHECK_PERIOD grid (the same rule), refined around the peaks.
+    if float(sample_period) <= CHECK_PERIOD:
+        t_check, check = t, (points.positions, points.velocities, points.accelerations,
+                             points.jerks, points.efforts)
+    else:
+        t_check = sample_times(float(spline.duration[0]), CHECK_PERIOD)
+        ev = spline.evaluate(t_check[None], 3)[:, 0]
+        check = (*ev, robot.inverse_dynamics(ev[0], ev[1], ev[2]))
+    n_check = t_check.size
+    ratio = np.abs(check[4]) / lim.torque_max
+    active = np.zeros(n_check, bool)
     for j in range(ratio.shape[1]):
         active |= _local_peaks(ratio[:, j], ACTIVE_TORQUE * ratio[:, j].max())
     probe = TrajectorySamples(spline, t[None], None, None)
     acc = probe.extrema(2)
     t_acc = np.concatenate((acc.t_hi.ravel(), acc.t_lo.ravel()))
-    extra = np.concatenate((_refine_times(t, active), t_acc))
+    extra = np.concatenate((_refine_times(t_check, active), t_acc))
     clearance, t_near, near = None, np.empty(0), None
     if collision is not None:
-        clearance = collision.clearance(points.positions)
+        clearance = collision.clearance(check[0])
         near = _local_peaks(-clearance, -(clearance.min() + ACTIVE_CLEARANCE))
-        t_near = _refine_times(t, near)
-    # t_all = the points, then the torque refinement and acceleration extrema, then the
-    # clearance refinement.
-    t_all = np.concatenate((t, extra, t_near))[None]
+        t_near = _refine_times(t_check, near)
+    # t_all = the check samples, then the torque refinement and acceleration extrema, then
+    # the clearance refinement.
+    t_all = np.concatenate((t_check, extra, t_near))[None]
     states = spline.evaluate(t_all, 3)
-    states[:, 0, :t.size] = np.stack((points.positions, points.velocities,
-                                      points.accelerations, points.jerks))
+    states[:, 0, :n_check] = np.stack(check[:4])
     q, qd, qdd = states[0, 0], states[1, 0], states[2, 0]
-    tau = np.concatenate((points.efforts, robot.inverse_dynamics(q[t.size:], qd[t.size:],
-                                                                 qdd[t.size:])))
+    tau = np.concatenate((check[4], robot.inverse_dynamics(q[n_check:], qd[n_check:],
+                                                           qdd[n_check:])))
     gravity = gravity_torques(robot, q)
     clear_all = None
     if collision is not None:
         clear_all = np.concatenate((clearance, np.full(extra.size, np.inf),
-                                    collision.clearance(q[t.size + extra.size:])))[None]
+                                    collision.clearance(q[n_check + extra.size:])))[None]
     samples = TrajectorySamples(spline, t_all, states, tau[None], gravity=gravity[None],
                                 clearance=clear_all)
     samples._extrema = probe._extrema
@@ -280,11 +317,16 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
             findings[name] = dataclasses.replace(
                 findings[name], excess=jtc_ev[name], joint=int(j), time=float(t[k] + xk),
                 value=float(peak[k, j]), family=f'{name} (controller interpolation)')
-    # Torque and clearance of the quintic at interior points of the active segments.
-    seg = np.flatnonzero(active[:-1] | active[1:])
-    if collision is not None:
-        seg_c = np.flatnonzero(near[:-1] | near[1:])
-    x = np.linspace(0.0, 1.0, 6)[1:-1][None, :] * dt[:, None]
+    # Torque and clearance of the quintic at interior points of the segments next to an active
+    # point; every segment, at <= CHECK_PERIOD, when the points are sparser than that.
+    if n_check == t.size:
+        seg = np.flatnonzero(active[:-1] | active[1:])
+        seg_c = None if collision is None else np.flatnonzero(near[:-1] | near[1:])
+        n_sub = 4
+    else:
+        seg = seg_c = np.arange(dt.size)
+        n_sub = max(4, int(np.ceil(dt.max() / CHECK_PERIOD)))
+    x = np.linspace(0.0, 1.0, n_sub + 2)[1:-1][None, :] * dt[:, None]
     if seg.size:
         qs = [jtc_evaluate(coeffs[:, seg], dt[seg], t[seg], x[seg], m) for m in range(3)]
         tau_j = robot.inverse_dynamics(qs[0], qs[1], qs[2])
@@ -322,7 +364,8 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         torque_peak = np.maximum(torque_peak, peaks_jtc['torque'])
     peaks['torque'] = torque_peak.tolist()
     return Verification(points=points, violations=violations, findings=findings, peaks=peaks,
-                        min_clearance=min_clearance, samples=samples)
+                        min_clearance=min_clearance, samples=samples,
+                        spline_violations={k: max(0.0, v) for k, v in spline_ev.items()})
 
 
 def _select(spline, index):
