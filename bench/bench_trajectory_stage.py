@@ -153,11 +153,17 @@ def run(args):
                     continue
                 request = copy.deepcopy({k: v for k, v in scene.items() if k != 'kind'})
                 request.setdefault('options', {})['objective'] = objective
+                # The default algorithm (the scenario files name the thesis' reproduction
+                # settings), unless --algorithm names one.
+                request['options'].pop('algorithm', None)
+                if args.algorithm:
+                    request['options']['algorithm'] = args.algorithm
                 request.pop('name', None)
                 request.pop('description', None)
                 start = time.perf_counter()
                 result = plan(request, robot)
                 row = {'scene': scene['name'], 'kind': scene['kind'], 'objective': objective,
+                       'algorithm': (result.algorithm or {}).get('name'),
                            'status': result.status.name, 'message': result.message[:300],
                            'wall_s': time.perf_counter() - start,
                            'trajectory_s': result.timing.get('trajectory_s'),
@@ -247,6 +253,8 @@ def main():
     parser.add_argument('--scenes', default='/tmp/traj_stage_scenes.json')
     parser.add_argument('--out', default='/tmp/traj_stage.jsonl')
     parser.add_argument('--objectives', default=','.join(OBJECTIVES))
+    parser.add_argument('--algorithm', default=None,
+                        help='trajectory optimiser (default: the planner default)')
     parser.add_argument('--no-thesis', action='store_true')
     parser.add_argument('--first', type=int, default=0)
     parser.add_argument('--count', type=int, default=0)

@@ -349,3 +349,57 @@ def test_collision_range_allows_the_depth_of_its_waypoints(robot):
     skewed = ev.sample(SKEWED[None])                # overshoots to -5 mm
     assert collision.margin(even)[0] <= 1e-9
     assert collision.margin(skewed)[0] == pytest.approx((0.0172 + 0.00531) / 0.05, rel=1e-2)
+
+
+def test_violation_only_between_points_is_refused_with_a_sample_period(robot):
+    """
+    Refuse a trajectory that only the controller's interpolation takes past a bound.
+
+    The check below reports a joint-range excess between the published points (the spline
+    itself clean) for periods above 50 ms: no timing of the spline helps, so the repair refuses
+    at once and names the halved sample_period that passes.
+    """
+    import dataclasses
+    ev = TrajectoryEvaluator(robot, T5)
+    h = np.array([0.5, 0.4, 0.35, 0.35, 0.4, 0.5])
+    periods = []
+
+    def check(evaluator, h, period, collision):
+        periods.append(period)
+        ver = verify(evaluator, evaluator.splines(h[None]), period, collision)
+        assert ver.ok                              # the spline and its fine points are clean
+        if period > 0.05:
+            ver = dataclasses.replace(ver, violations=dict(ver.violations, joint_limits=0.01))
+        return ver
+
+    outcome = check_and_repair(ev, h, 0.2, reoptimise=lambda h: h, check=check)
+    assert not outcome.ok and outcome.between_points
+    assert outcome.verification.between_points_only() == ['joint_limits']
+    assert 'sample_period <= 0.05 s' in outcome.message, outcome.message
+    assert periods == [0.2, 0.1, 0.05]            # no re-optimisation was tried
+
+
+class _FlagsASegment:
+    """A joint-space range around theta1 = -0.45, between T5's waypoints 1 and 2."""
+
+    def penetration(self, q):
+        return (0.1 - np.abs(q[..., 0] + 0.45)) / 0.1
+
+
+def test_collision_range_allows_the_depth_of_the_waypoint_segments(robot):
+    """
+    Allow the deepest point of the joint-space segments, not only of the waypoints.
+
+    The path stage verifies the joint-space segment between two waypoints with FCL
+    (path.segment_clearance); a range that this segment crosses deeper than either waypoint
+    allows that depth, which the trajectory cannot avoid (else the optimiser has no feasible
+    point, as on random scene 7 of the benchmark).
+    """
+    check = _FlagsASegment()
+    ev = TrajectoryEvaluator(robot, T5, collision_checks=[check])
+    allowance = ev.constraints[-1].allowance[0]
+    assert check.penetration(T5).max() < -0.2            # every waypoint is clear of it
+    assert allowance > 0.9                                # the segment crosses its centre
+    samples = ev.sample(np.full((1, 6), 0.9))
+    assert ev.constraints[-1].margin(samples)[0] <= check.penetration(
+        samples.states[0]).max() - allowance + 1e-12

@@ -303,20 +303,29 @@ class Collision(Constraint):
     samples (regions.JointSpaceCollision.penetration), or, when the samples carry an FCL
     ``clearance`` (the final check), the penetration depth in metres (-clearance).
 
-    The ranges are a proxy (tool pointing down, theta5 ignored) and can flag a waypoint that
-    the path stage has verified with FCL; no timing can then move the trajectory out of the
-    range. So each range allows the depth of its deepest waypoint (``waypoints``): the
+    The ranges are a proxy (tool pointing down, theta5 ignored) and can flag a waypoint, or a
+    stretch of the joint-space segment between two waypoints, that the path stage has verified
+    with FCL (``path.segment_clearance`` checks both); no timing can then move the trajectory
+    out of the range. So each range allows the depth of the deepest point of the waypoints'
+    joint-space polyline (``waypoints``, SEGMENT_SAMPLES per segment as the path stage): the
     trajectory must not go deeper than that, and the FCL final check (with the back-off of
     the repairs) decides the rest.
     """
 
     name = 'collision'
+    #: Samples per waypoint segment of the allowance (path.segment_clearance's n).
+    SEGMENT_SAMPLES = 21
 
     def __init__(self, checks, waypoints=None):
         self.checks = list(checks)
-        self.allowance = [0.0 if waypoints is None else
-                          max(0.0, float(np.max(c.penetration(np.asarray(waypoints, float)))))
-                          for c in self.checks]
+        polyline = None
+        if waypoints is not None:
+            way = np.asarray(waypoints, float)
+            u = np.linspace(0.0, 1.0, self.SEGMENT_SAMPLES)[None, :, None]
+            polyline = (way[:-1, None] + u * (way[1:] - way[:-1])[:, None]).reshape(-1,
+                                                                                  way.shape[1])
+        self.allowance = [0.0 if polyline is None else
+                          max(0.0, float(np.max(c.penetration(polyline)))) for c in self.checks]
 
     def margin(self, samples):
         if samples.clearance is not None:

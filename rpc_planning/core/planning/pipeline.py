@@ -229,8 +229,12 @@ def _plan(context, request):
     # First the thesis' joint-space ranges (tool and arm axes, Eq. 5.52-5.54); if the dense FCL
     # re-check still finds contact, once more with the ranges inflated by the links'
     # half-width (obstacles.LINK_HALF_WIDTH, conservative against the FCL link geometry).
+    # When the ranges alone leave no feasible timing (the spline must bulge deeper into a range
+    # than the FCL-verified path does), they are dropped and FCL, the final check, decides.
     for inflate in ((0.0, LINK_HALF_WIDTH) if obstacles else (0.0,)):
         result = _optimise(context, inflate)
+        if getattr(result, 'ranges_only', False):
+            return _optimise(context, None)
         if result.failure is not Failure.DENSE_COLLISION:
             break
     return result
@@ -239,8 +243,8 @@ def _plan(context, request):
 def _optimise(context, inflate):
     """Stage two (section 5.2): optimise the B-spline's time intervals, then check densely."""
     robot, options = context.robot, context.options
-    checks = [JointSpaceCollision(robot, o, inflate=inflate) for o in context.obstacles
-              if _has_sector(o)]
+    checks = [] if inflate is None else [JointSpaceCollision(robot, o, inflate=inflate)
+                                         for o in context.obstacles if _has_sector(o)]
     evaluator = TrajectoryEvaluator(robot, context.waypoints, degree=options.degree,
                                     objective=options.objective, n_samples=options.n_samples,
                                     collision_checks=checks,
@@ -285,14 +289,20 @@ def _optimise(context, inflate):
     if result.x is None or not result.feasible:
         timed_out = result.stop_reason is optim.StopReason.TIME_BUDGET
         status = Status.TIMED_OUT if timed_out else Status.INFEASIBLE
-        worst = ''
+        worst, ranges_only = '', False
         if result.x is not None:
             closest = describe_candidate(evaluator, problem.to_intervals(result.x))
             worst = f'; the closest candidate violates {closest}'
-        return context.result(status, f'no trajectory satisfies every limit{worst}; relax the '
-                              'limits, move the waypoints apart or allow more iterations',
-                              Failure.TIME_BUDGET if timed_out else
-                              Failure.NO_FEASIBLE_TRAJECTORY, timing=timing, algorithm=algorithm)
+            margins = evaluator(problem.to_intervals(result.x)[None]).margins
+            ranges_only = bool(checks) and not timed_out and all(
+                m[0] <= 0 for k, m in margins.items() if k != 'collision')
+        failed = context.result(status, f'no trajectory satisfies every limit{worst}; relax the '
+                                'limits, move the waypoints apart or allow more iterations',
+                                Failure.TIME_BUDGET if timed_out else
+                                Failure.NO_FEASIBLE_TRAJECTORY, timing=timing,
+                                algorithm=algorithm)
+        failed.ranges_only = ranges_only
+        return failed
     h = problem.to_intervals(result.x)
     with budget.stage('the dense re-check'):
         return _finish(context, evaluator, h, result, timing, algorithm, problem)
