@@ -58,3 +58,19 @@ def planner_process() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-m', 'rpc_planning.ros.planner_node',
                              '--ros-args', '-p', 'replan_on_change:=false',
                              '-p', 'start:=first_waypoint', '--log-level', 'warn'])
+
+
+class SteppingClock:
+    """A clock that advances by ``step`` on every reading: time injected, not measured.
+
+    Install it as ``budget.clock`` (``monkeypatch.setattr(budget, 'clock', SteppingClock(s))``)
+    and the planning budget and the optimisers' time budgets count readings, not seconds, so
+    a budget test gives the same result on a quiet and on a loaded machine.
+    """
+
+    def __init__(self, step: float):
+        self.now, self.step = 0.0, float(step)
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now

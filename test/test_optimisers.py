@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from rpc_planning.core.io import scenarios as rpc_io
-from rpc_planning.core.planning import optim
+from rpc_planning.core.planning import budget, optim
 from rpc_planning.core.planning.pipeline import plan
-from rpc_planning.testing import load_scenario
+from rpc_planning.testing import SteppingClock, load_scenario
 
 
 @pytest.fixture(scope='module')
@@ -69,14 +69,19 @@ def test_report_matches_schema_and_limits(t5_request):
     assert report['error_code'] == 1
 
 
-def test_cancel_and_time_budget(t5_request):
+def test_cancel_and_time_budget(t5_request, monkeypatch):
     request = copy.deepcopy(t5_request)
     result = plan(request, should_stop=lambda: True)
     assert result.status.name == 'CANCELED' and result.status.error_code == -7
+    # Time injected: every clock reading is 1 ms, so the FMA stops after the same iterations
+    # on a quiet and on a loaded machine (a wall-clock 0.05 s ran out before the first
+    # feasible point under load).
+    monkeypatch.setattr(budget, 'clock', SteppingClock(1e-3))
     request['options'].update(time_budget_s=0.05, algorithm='fma')
     result = plan(request)
     assert result.ok    # the best feasible plan so far is returned
     assert result.algorithm['stop_reason'] == 'time budget'
+    assert 0 < result.algorithm['iterations'] < 300    # it stopped early (Tables 6.20-6.22: 300)
 
 
 def test_rpc_plan_cli(tmp_path):

@@ -8,10 +8,11 @@ candidate beats any infeasible one and infeasible ones are ranked by how much th
 """
 import dataclasses
 import enum
-import time
 from typing import Callable, Optional
 
 import numpy as np
+
+from rpc_planning.core.planning import budget
 
 # Thesis stopping tolerances (Tables 6.20-6.22).
 TOL_COV = 1e-3
@@ -111,7 +112,7 @@ class Tracker:
         self.best_f = np.inf
         self.best_v = np.inf
         self.scale = None
-        self.started = time.perf_counter()
+        self.started = budget.clock()   # the planning budget's clock (tests inject one)
         self.history = []
 
     def fitness(self, objective, violation):
@@ -158,7 +159,7 @@ class Tracker:
         s = self.settings
         if s.should_stop is not None and s.should_stop():
             raise Cancelled()
-        if s.time_budget_s is not None and time.perf_counter() - self.started > s.time_budget_s:
+        if s.time_budget_s is not None and budget.clock() - self.started > s.time_budget_s:
             return True
         return False
 
