@@ -61,7 +61,8 @@ def planner_process() -> subprocess.Popen:
 
 
 class SteppingClock:
-    """A clock that advances by ``step`` on every reading: time injected, not measured.
+    """
+    A clock that advances by ``step`` on every reading: time injected, not measured.
 
     Install it as ``budget.clock`` (``monkeypatch.setattr(budget, 'clock', SteppingClock(s))``)
     and the planning budget and the optimisers' time budgets count readings, not seconds, so
