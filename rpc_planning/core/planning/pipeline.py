@@ -18,7 +18,6 @@ from rpc_planning.core.planning import budget, optim, warm
 from rpc_planning.core.planning.evaluator import LogScaledProblem, TrajectoryEvaluator
 from rpc_planning.core.planning.obstacles import LINK_HALF_WIDTH, CollisionModel, \
     obstacle_from_dict
-from rpc_planning.core.planning.optim import slsqp
 from rpc_planning.core.planning.optim.slsqp import feasible_start
 from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.path_search import check_waypoints, plan_waypoint_path
@@ -317,17 +316,18 @@ def _reoptimiser(problem, seed):
     """
     Re-optimise from given intervals, for the repairs (repair.py).
 
-    SLSQP from them, then, if that ends infeasible, a short PSO run (100 iterations) seeded
-    with them.
+    The default optimiser ('gradient', gradients.py) warm-started from them: SLSQP with the
+    compiled kernel's batched derivatives (the back-offs the repair raised are read at every
+    call), one cold start, and a seeded PSO (100 iterations) when neither ends feasible. The
+    same for every algorithm: only the repair's local search, 10-100x faster than SLSQP and
+    PSO on the NumPy evaluator (random089 of bench_trajectory_stage.py: 93 s -> 1 s).
     """
     def reoptimise(h):
         u0 = np.clip(problem.to_unit(h), 0.0, 1.0)
         rng = np.random.default_rng(int(seed))
-        res = slsqp.minimize(problem, problem.bounds, rng,
-                             optim.settings_for('slsqp', maxiter=100), x0=u0)
-        if res.x is None or not res.feasible:
-            res = optim.get('pso')(problem, problem.bounds, rng,
-                                   optim.settings_for('pso', iterations=100, initial=u0[None]))
+        res = optim.get('gradient')(problem, problem.bounds, rng,
+                                    optim.settings_for('gradient', warm_start=u0,
+                                                       iterations=100))
         return problem.to_intervals(res.x) if res.x is not None and res.feasible else None
     return reoptimise
 
