@@ -403,3 +403,56 @@ def test_collision_range_allows_the_depth_of_the_waypoint_segments(robot):
     samples = ev.sample(np.full((1, 6), 0.9))
     assert ev.constraints[-1].margin(samples)[0] <= check.penetration(
         samples.states[0]).max() - allowance + 1e-12
+
+
+def _polyline_distance(q_way, points):
+    """Distance (rad, joint space) of every point (n, 5) to the polyline through q_way."""
+    a, b = q_way[:-1], q_way[1:]
+    d = b - a
+    u = np.clip(np.einsum('nsj,sj->ns', points[:, None] - a[None], d) / (d * d).sum(1), 0, 1)
+    nearest = a[None] + u[..., None] * d[None]
+    return np.linalg.norm(points[:, None] - nearest, axis=2).min(axis=1)
+
+
+def test_via_points_around_a_contact_hug_the_verified_polyline(robot, monkeypatch):
+    """
+    Repair a contact the final check still finds with via points (pipeline._via_points).
+
+    The segment holding the contact and its two neighbours are halved at their midpoints,
+    which lie on the FCL-verified joint-space polyline; the spline through the denser points
+    (every halved interval split evenly) deviates less from that polyline there. The planner
+    retries with them at most VIA_ROUNDS times and lists them among the repairs.
+    """
+    from rpc_planning.core.planning import pipeline
+    from rpc_planning.core.planning.result import Failure, PlanResult
+    from rpc_planning.core.errors import Status
+    h = np.array([0.9, 0.9, 0.4, 1.0, 0.9, 0.9])
+    times = np.r_[0.0, np.cumsum(h)]
+    contact = times[3] + 0.3                      # inside segment 3
+    denser, added = pipeline._via_points(T5, times, contact)
+    assert added == 3 and denser.shape == (10, 5)
+    np.testing.assert_array_equal(denser[[0, 1, 2, 4, 6, 8, 9]], T5)
+    np.testing.assert_allclose(denser[[3, 5, 7]], 0.5 * (T5[2:5] + T5[3:6]), atol=0)
+    assert _polyline_distance(T5, denser).max() < 1e-12
+    h_denser = np.r_[h[:2], np.repeat(h[2:5] / 2, 2), h[5:]]
+    t = np.linspace(times[2], times[5], 3001)[None]
+    before = interpolate(T5, h[None], 5).evaluate(t, 0)[0, 0]
+    after = interpolate(denser, h_denser[None], 5).evaluate(t, 0)[0, 0]
+    assert _polyline_distance(T5, after).max() < 0.5 * _polyline_distance(T5, before).max()
+    # The planner's loop: a contact, then the retry with the denser waypoints succeeds.
+    seen = []
+
+    def optimise(context):
+        seen.append(len(context.waypoints))
+        if len(seen) == 1:
+            failed = PlanResult(Status.PLANNING_FAILED, 'contact', failure=Failure.DENSE_COLLISION,
+                                trajectory={'waypoint_times': times.tolist()},
+                                algorithm={'repairs': []})
+            failed.contact_time = contact
+            return failed
+        return PlanResult(Status.OK, 'trajectory planned', algorithm={'repairs': []})
+
+    monkeypatch.setattr(pipeline, '_optimise_with_ranges', optimise)
+    result = pipeline.plan({'waypoints': {'joint': T5.tolist()}, 'options': {}}, robot)
+    assert result.ok and seen == [7, 10]
+    assert result.algorithm['repairs'][0].startswith('3 via points')

@@ -225,12 +225,56 @@ def _plan(context, request):
         return result
 
     context.trajectory_started = time.perf_counter()
-    # First the thesis' joint-space ranges (tool and arm axes, Eq. 5.52-5.54); if the dense FCL
-    # re-check still finds contact, once more with the ranges inflated by the links'
-    # half-width (obstacles.LINK_HALF_WIDTH, conservative against the FCL link geometry).
-    # When the ranges alone leave no feasible timing (the spline must bulge deeper into a range
-    # than the FCL-verified path does), they are dropped and FCL, the final check, decides.
-    for inflate in ((0.0, LINK_HALF_WIDTH) if obstacles else (0.0,)):
+    # The last repair of a contact the final check still finds: via points, the midpoints of
+    # the FCL-verified joint-space segments around it (the spline through them hugs the
+    # verified polyline more tightly), at most VIA_ROUNDS times.
+    via = []
+    for _ in range(VIA_ROUNDS + 1):
+        result = _optimise_with_ranges(context)
+        contact = getattr(result, 'contact_time', None)
+        if result.failure is not Failure.DENSE_COLLISION or contact is None:
+            break
+        denser, added = _via_points(context.waypoints, result.trajectory['waypoint_times'],
+                                    contact)
+        if len(denser) > validation.MAX_PATH_POINTS:
+            break
+        context.waypoints = denser
+        via.append(f'{added} via points (midpoints of the verified joint-space segments) '
+                   f'around the contact at t = {contact:.4f} s')
+    if via and result.algorithm is not None:
+        result.algorithm['repairs'] = via + list(result.algorithm.get('repairs', []))
+    return result
+
+
+#: Rounds of via points around a contact the final check finds (_plan, _via_points).
+VIA_ROUNDS = 2
+
+
+def _via_points(q_way, times, contact):
+    """
+    Insert the midpoints of the segments around a contact into the waypoints.
+
+    The segment holding time ``contact`` (waypoint times ``times``) and its two neighbours are
+    halved. Returns the new waypoints (n + added, 5) and the number added.
+    """
+    q_way = np.asarray(q_way, float)
+    k = int(np.clip(np.searchsorted(times, contact) - 1, 0, len(q_way) - 2))
+    halve = np.arange(max(k - 1, 0), min(k + 2, len(q_way) - 1))
+    mids = 0.5 * (q_way[halve] + q_way[halve + 1])
+    return np.insert(q_way, halve + 1, mids, axis=0), int(halve.size)
+
+
+def _optimise_with_ranges(context):
+    """
+    Optimise under the collision ranges, then inflated, then without them.
+
+    First the thesis' joint-space ranges (tool and arm axes, Eq. 5.52-5.54); if the dense FCL
+    re-check still finds contact, once more with the ranges inflated by the links'
+    half-width (obstacles.LINK_HALF_WIDTH, conservative against the FCL link geometry).
+    When the ranges alone leave no feasible timing (the spline must bulge deeper into a range
+    than the FCL-verified path does), they are dropped and FCL, the final check, decides.
+    """
+    for inflate in ((0.0, LINK_HALF_WIDTH) if context.obstacles else (0.0,)):
         result = _optimise(context, inflate)
         if getattr(result, 'ranges_only', False):
             return _optimise(context, None)
@@ -371,6 +415,7 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None):
             message = (f'the trajectory passes {violations["collision"]:.4f} m into an '
                        f'obstacle; add via points around it ({outcome.message})')
         planned = context.result(status, message, failure, **common)
+        planned.contact_time = float(ver.findings['collision'].time)
     else:
         planned = context.result(Status.OK, 'trajectory planned',
                                  options=context.options.to_dict(), **common)
