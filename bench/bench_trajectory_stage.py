@@ -233,10 +233,18 @@ def table(paths):
               f'duration ratio median {np.median(ratio):.3f} (min {ratio.min():.3f}, max '
               f'{ratio.max():.3f}); compute median {np.median(ours):.2f} s (ours, trajectory '
               f'stage) vs {np.median(theirs) * 1e3:.1f} ms (TOPP-RA)')
+        for kind in ('thesis', 'random'):
+            sel = np.array([r['kind'] == kind for r in tops])
+            if sel.any():
+                print(f'  {kind} ({sel.sum()}): ratio median {np.median(ratio[sel]):.3f}, '
+                      f'compute median {np.median(ours[sel]):.2f} s vs '
+                      f'{np.median(theirs[sel]) * 1e3:.1f} ms')
         for r in tops:
             if r['kind'] == 'thesis':
-                print(f"  {r['scene']}: ours {r['duration_s']:.3f} s, TOPP-RA "
-                      f"{r['toppra_s']:.3f} s, ratio {r['duration_s'] / r['toppra_s']:.3f}")
+                print(f"  {r['scene']}: ours {r['duration_s']:.3f} s (compute "
+                      f"{r['trajectory_s']:.2f} s), TOPP-RA {r['toppra_s']:.3f} s (compute "
+                      f"{1e3 * r['toppra_compute_s']:.0f} ms), ratio "
+                      f"{r['duration_s'] / r['toppra_s']:.3f}")
     bad = [r for r in rows if r['status'] != 'OK' and r.get('path_ok', True)]
     for r in bad:
         print(f"not OK: {r['scene']} {r['objective']}: {r['status']}: {r['message']}")

@@ -420,4 +420,9 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None):
         planned = context.result(Status.OK, 'trajectory planned',
                                  options=context.options.to_dict(), **common)
     planned.spline = spline
+    # The trajectory stage's time includes the final check and its repairs (and, after via
+    # points, the earlier rounds).
+    now = time.perf_counter()
+    planned.timing.update(trajectory_s=now - context.trajectory_started,
+                          total_s=now - context.started)
     return planned
