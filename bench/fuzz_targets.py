@@ -65,6 +65,17 @@ class PlannerUnderTest:
             publish(msg)
         self.node.traj_pub.publish = capture
 
+    def reset(self):
+        """
+        Forget what the last case heard.
+
+        Kept, 4,000 cases' messages made the garbage collector's full passes take seconds
+        under load: the two "hangs" of the first long run.
+        """
+        with self.heard:
+            self.reports.clear()
+            self.trajectories.clear()
+
     def _report(self, report):
         json.dumps(report)     # a report must be JSON (it goes out as a String)
         with self.heard:
@@ -107,7 +118,8 @@ def run_plan_request(h, rng, k, stats):
     rid = request.get('request_id') if isinstance(request, dict) and not truncated else None
     budget = _request_budget(request, h.budget_s)
     limit = budget + HANG_MARGIN_S
-    n_reports, n_traj = len(h.reports), len(h.trajectories)
+    h.reset()
+    n_reports, n_traj = 0, 0
 
     def answer():
         mine = [r for r in h.reports[n_reports:] if not rid or r.get('request_id') == rid]
@@ -168,6 +180,7 @@ def _plan_service(h, k, stats, obstacles, detail):
 def run_obstacles(h, rng, k, stats):
     from visualization_msgs.msg import Marker, MarkerArray
     from rpc_planning.ros.conversions import obstacles_to_markers, points_to_pose_array
+    h.reset()
     scene = load(rng.choice(SCENES))
     _callback(h.node._on_obstacles, MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
     _callback(h.node._on_waypoints, points_to_pose_array(scene['waypoints']['cartesian']))
@@ -185,6 +198,7 @@ def run_obstacles(h, rng, k, stats):
 def run_waypoints(h, rng, k, stats):
     from visualization_msgs.msg import Marker
     from rpc_planning.ros.conversions import obstacles_to_markers, points_to_pose_array
+    h.reset()
     scene = load(rng.choice(SCENES))
     markers = obstacles_to_markers(scene['obstacles'])
     markers.markers.insert(0, Marker(action=Marker.DELETEALL))
@@ -261,7 +275,8 @@ def run_joint_trajectory(r, rng, k, stats):
         node.active = node.pending = None
         now_ns = node.sim_now_ns()
     mutate_trajectory(rng, msg, now_ns)
-    n_rejected = len(node.rejections)
+    node.rejections.clear()     # not kept from case to case (see PlannerUnderTest.reset)
+    n_rejected = 0
     started = time.monotonic()
     _callback(node._on_trajectory, msg)
     accepted = len(node.rejections) == n_rejected

@@ -7,6 +7,7 @@ docs/ros_interface.md.
 """
 import collections
 import copy
+import gc
 import json
 import sys
 import threading
@@ -95,6 +96,10 @@ class PlannerNode(ReplanningMixin, Node):
         self.get_logger().info(f'warm-up: kernels compiled or loaded and a test plan made in '
                                f'{seconds:.2f} s')
         self._warm_up()
+        # What is alive now (modules, kernels, the model) lives as long as the node: moved out
+        # of the collector's reach, a full pass no longer walks it mid-plan (25 ms each, and
+        # seconds at 1/8 of a core under load: the planning budget's margin; issue 14).
+        gc.freeze()
         self.get_logger().info('rpc_planner ready')
 
     # ------------------------------------------------------------------ parameters
