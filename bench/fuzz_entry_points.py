@@ -33,6 +33,7 @@ loses its process goes on from the next case. Findings, classified:
   not finite.
 """
 import argparse
+import gc
 import json
 import os
 import random
@@ -68,6 +69,7 @@ class Stats:
         self.slowest = 0.0
         self.worst_over_budget = None    # largest answer time minus the budget [s]
         self.checked = 0
+        self.longest_gc_pause = 0.0       # s: the collector stops every thread meanwhile
         if state:
             self.__dict__.update(state)
 
@@ -96,6 +98,7 @@ class Stats:
                 'published_trajectories_checked': self.checked,
                 'slowest_answer_s': round(self.slowest, 3),
                 'worst_answer_minus_budget_s': None if over is None else round(over, 3),
+                'longest_gc_pause_s': round(self.longest_gc_pause, 4),
                 'examples': self.findings[:40]}
 
 
@@ -109,6 +112,15 @@ def fuzz(entry, cases, seed=0, log_every=500, first=0, state=None, state_path=No
     stats = Stats(entry, state)
     target = TARGETS[entry]()
     started = time.monotonic()
+    gc_started = []
+
+    def gc_watch(phase, info):
+        if phase == 'start':
+            gc_started[:] = [time.perf_counter()]
+        elif gc_started:
+            stats.longest_gc_pause = max(stats.longest_gc_pause,
+                                         time.perf_counter() - gc_started[0])
+    gc.callbacks.append(gc_watch)
     try:
         for k in range(first, first + cases):
             if state_path:
@@ -126,6 +138,7 @@ def fuzz(entry, cases, seed=0, log_every=500, first=0, state=None, state_path=No
                       f'{time.monotonic() - started:.0f} s, load {os.getloadavg()[0]:.1f}',
                       flush=True)
     finally:
+        gc.callbacks.remove(gc_watch)
         if state_path:
             _save(state_path, stats, current=None)
         target.close()
