@@ -6,7 +6,7 @@ import pytest
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from rpc_planning.ros.testing import Harness, load_scenario, wait_for
+from rpc_planning.ros.testing import Harness, latched_once, load_scenario, wait_for
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.thesis_tables import thesis_tables
 from rpc_planning.core.model.rotations import matrix_to_quaternion, quaternion_to_matrix
@@ -144,7 +144,7 @@ def loop():
     h.client.create_subscription(String, '/rpc_mock_robot/trajectory_rejected',
                                  lambda m: h.rejected.append(json.loads(m.data)), 50)
     h.client.create_subscription(String, '/rpc_mock_robot/tracking_error',
-                                 lambda m: h.errors.append(json.loads(m.data)), LATCHED)
+                                 latched_once(h.errors, lambda m: json.loads(m.data)), LATCHED)
     h.raw_pub = h.client.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
     yield h
     h.close()
@@ -242,8 +242,11 @@ def test_start_jump_refused_with_json_reason_and_robot_holds(loop):
     place_robot(robot_node, home)
     n = len(loop.rejected)
     loop.raw_pub.publish(point_traj(home + [1.5, 0, 0, 0, 0], 0.0))
-    assert wait_for(lambda: len(loop.rejected) > n, 30)
-    reason = loop.rejected[-1]
+
+    def this_refusal():     # not an earlier test's refusal still on its way
+        return [r for r in loop.rejected[n:] if '+1.5 from' in r['reason']]
+    assert wait_for(this_refusal, 30)
+    reason = this_refusal()[-1]
     assert reason['code'] == 'start_jump' and 'rpc_joint1' in reason['reason']
     np.testing.assert_allclose(reason['holding'], home, atol=1e-12)
     with robot_node.lock:
@@ -286,8 +289,9 @@ def test_bad_trajectories_refused_and_the_thread_lives_on(loop):
                       (raw_time(traj([0.0, 1.0]), 1, 0, 1_500_000_000), 'non_normalised_time')):
         n = len(loop.rejected)
         loop.raw_pub.publish(msg)
-        assert wait_for(lambda: len(loop.rejected) > n, 30), code
-        assert loop.rejected[-1]['code'] == code
+        # This message's refusal, by its code: under load an earlier test's refusal can
+        # still be on its way (a count of refusals alone raced).
+        assert wait_for(lambda: any(r['code'] == code for r in loop.rejected[n:]), 30), code
     states = []
     sub = loop.client.create_subscription(JointState, '/joint_states', states.append, 10)
     try:

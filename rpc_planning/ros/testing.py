@@ -24,12 +24,31 @@ from rpc_planning.ros.conversions import duration_to_seconds, obstacles_to_marke
 from rpc_planning.ros.planner_node import LATCHED
 from rpc_planning.testing import load_scenario, planner_process, rss_kib, wait_for
 
-__all__ = ['Harness', 'call_until_answered', 'check_like_jtc', 'fuzz_messages', 'load_scenario',
-           'obstacle_markers', 'planner_alone', 'planner_process', 'pose_array', 'publish_scene',
-           'rss_kib', 'send', 'wait_for']
+__all__ = ['Harness', 'call_until_answered', 'check_like_jtc', 'fuzz_messages', 'latched_once',
+           'load_scenario', 'obstacle_markers', 'planner_alone', 'planner_process', 'pose_array',
+           'publish_scene', 'rss_kib', 'send', 'wait_for']
 
 obstacle_markers = obstacles_to_markers
 pose_array = points_to_pose_array
+
+
+def latched_once(received, convert=None):
+    """
+    Return a callback appending each message of a latched topic to ``received`` once.
+
+    Under load a participant's lease can lapse and the match come back: the publisher then
+    delivers its last (latched) message again. A test counting messages would take that old
+    one for a new one, so a message equal to the last one received is dropped.
+    """
+    last = []
+
+    def on_message(msg):
+        value = convert(msg) if convert is not None else msg
+        if last and last[0] == value:
+            return
+        last[:] = [value]
+        received.append(value)
+    return on_message
 
 
 def planner_alone(context, **parameters):
@@ -61,7 +80,7 @@ class Harness:
         self.client = Node('test_client', context=self.context)
         self.trajectories, self.reports = [], []
         self.client.create_subscription(JointTrajectory, 'joint_trajectory',
-                                        self.trajectories.append, LATCHED)
+                                        latched_once(self.trajectories), LATCHED)
         self.client.create_subscription(String, '/rpc_planner/report',
                                         lambda m: self.reports.append(json.loads(m.data)), 50)
         self.obstacle_pub = self.client.create_publisher(MarkerArray, 'obstacles', LATCHED)
