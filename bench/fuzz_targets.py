@@ -28,6 +28,17 @@ HANG_MARGIN_S = 1.0
 GIVE_UP_S = 30.0
 
 
+def fuzz_domain():
+    """
+    Return the DDS domain of the nodes under fuzz: not the caller's ``ROS_DOMAIN_ID``.
+
+    The harness needs no transport, and on the tests' domain the fuzzed mock robot's
+    joint_states (at 1000 times real time) and the fuzzed planner's latched trajectories
+    reached the node tests running beside it.
+    """
+    return (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 23) % 101 + 1
+
+
 class CallbackCrash(Exception):
     """An exception escaped a node callback (under an executor: the node stops spinning)."""
 
@@ -47,7 +58,7 @@ class PlannerUnderTest:
         from rclpy.parameter import Parameter
         from rpc_planning.ros.planner_node import PlannerNode
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=fuzz_domain())
         # The constructor warms every kernel up (a deployed node does so before "ready").
         self.node = PlannerNode(context=self.context, parameter_overrides=[
             Parameter('planning_time_budget', value=float(budget_s)),
@@ -57,13 +68,7 @@ class PlannerUnderTest:
         self.reports, self.trajectories = [], []
         self.heard = threading.Condition()
         self.node._publish_report = self._report
-        publish = self.node.traj_pub.publish
-
-        def capture(msg):
-            with self.heard:
-                self.trajectories.append(msg)
-            publish(msg)
-        self.node.traj_pub.publish = capture
+        self.node.traj_pub.publish = self._trajectory
 
     def reset(self):
         """
@@ -75,6 +80,10 @@ class PlannerUnderTest:
         with self.heard:
             self.reports.clear()
             self.trajectories.clear()
+
+    def _trajectory(self, msg):
+        with self.heard:
+            self.trajectories.append(msg)
 
     def _report(self, report):
         json.dumps(report)     # a report must be JSON (it goes out as a String)
@@ -224,7 +233,7 @@ class RobotUnderTest:
         from rpc_planning.ros.conversions import trajectory_message
         from rpc_planning.ros.mock_robot_node import MockRobotNode
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=fuzz_domain())
         self.node = MockRobotNode(context=self.context, parameter_overrides=[
             Parameter('time_scale', value=1000.0)])
         robot = self.node.robot

@@ -93,6 +93,16 @@ class PlanQueue:
         with self._lock:
             return [j for j in self.jobs.values() if not j.done.is_set()]
 
+    def withdraw(self, job):
+        """Take ``job`` out of the queue if it has not started; True when it was taken."""
+        with self._lock:
+            if job not in self._pending:
+                return False
+            self._pending.remove(job)
+            if self.jobs.get(job.key) is job:
+                del self.jobs[job.key]
+            return True
+
     def finished(self, job):
         with self._lock:
             if self.jobs.get(job.key) is job:

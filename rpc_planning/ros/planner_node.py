@@ -96,10 +96,7 @@ class PlannerNode(ReplanningMixin, Node):
         self.get_logger().info(f'warm-up: kernels compiled or loaded and a test plan made in '
                                f'{seconds:.2f} s')
         self._warm_up()
-        # What is alive now (modules, kernels, the model) lives as long as the node: moved out
-        # of the collector's reach, a full pass no longer walks it mid-plan (25 ms each, and
-        # seconds at 1/8 of a core under load: the planning budget's margin; issue 14).
-        gc.freeze()
+        gc.freeze()   # the warm heap lives as long as the node: no full GC pass walks it mid-plan
         self.get_logger().info('rpc_planner ready')
 
     # ------------------------------------------------------------------ parameters
@@ -184,7 +181,7 @@ class PlannerNode(ReplanningMixin, Node):
         if request.get('cancel'):
             job = self.queue.find(('request', request['request_id']))
             if job is not None:
-                job.cancel.set()
+                self._cancel(job)
             else:
                 self._publish_report(PlanResult(
                     Status.INVALID_INPUT, 'no plan in progress with request_id '
@@ -250,10 +247,16 @@ class PlannerNode(ReplanningMixin, Node):
         response.message = json.dumps(_summary(report))
         return response
 
+    def _cancel(self, job):
+        """Cancel ``job``; one still queued is reported at once, not when a worker is free."""
+        job.cancel.set()
+        if self.queue.withdraw(job):
+            self._run(job)    # cancelled before it starts: reports CANCELED, plans nothing
+
     def _on_cancel(self, request, response):
         jobs = self.queue.active()
         for job in jobs:
-            job.cancel.set()
+            self._cancel(job)
         response.success = bool(jobs)
         response.message = f'cancel requested for {len(jobs)} plan(s)' if jobs else \
             'no plan in progress'
@@ -328,8 +331,9 @@ class PlannerNode(ReplanningMixin, Node):
     def _run(self, job):
         started_ns = self.now_ns()
         try:
-            result = self._resolve_start(job) if job.kind == 'plan' else None
-            if result is None and job.cancel.is_set():
+            cancelled = job.cancel.is_set()
+            result = self._resolve_start(job) if job.kind == 'plan' and not cancelled else None
+            if cancelled:
                 result = PlanResult(Status.CANCELED, 'plan cancelled before it started (a '
                                     '~/cancel call or a newer request)',
                                     request_id=job.request.get('request_id'))
