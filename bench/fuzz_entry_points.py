@@ -68,17 +68,20 @@ class Stats:
         self.findings = []
         self.slowest = 0.0
         self.worst_over_budget = None    # largest answer time minus the budget [s]
+        self.worst_case = None           # ... and its case
         self.checked = 0
         self.longest_gc_pause = 0.0       # s: the collector stops every thread meanwhile
         if state:
             self.__dict__.update(state)
 
-    def count(self, status, elapsed, over_budget):
+    def count(self, status, elapsed, over_budget, k=None, detail=''):
         self.statuses[status] = self.statuses.get(status, 0) + 1
         self.slowest = max(self.slowest, elapsed)
-        if over_budget is not None:
-            self.worst_over_budget = over_budget if self.worst_over_budget is None else \
-                max(self.worst_over_budget, over_budget)
+        if over_budget is not None and (self.worst_over_budget is None or
+                                        over_budget > self.worst_over_budget):
+            self.worst_over_budget = over_budget
+            self.worst_case = {'case': k, 'answer_s': round(elapsed, 3), 'status': status,
+                               'detail': detail[:400]}
 
     def finding(self, what, k, detail):
         self.findings.append({'what': what, 'case': k, 'detail': detail})
@@ -99,6 +102,7 @@ class Stats:
                 'slowest_answer_s': round(self.slowest, 3),
                 'worst_answer_minus_budget_s': None if over is None else round(over, 3),
                 'longest_gc_pause_s': round(self.longest_gc_pause, 4),
+                'closest_to_the_hang_limit': self.worst_case,
                 'examples': self.findings[:40]}
 
 

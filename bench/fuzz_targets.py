@@ -142,11 +142,11 @@ def run_plan_request(h, rng, k, stats):
     if report is None:
         stats.finding('hang: no report', k, text[:300])
         return
-    stats.count(report['status'], elapsed, elapsed - budget)
+    detail = (f"{report['status']} {report['message'][:150]} {_timing(report)} "
+              f'load {os.getloadavg()[0]:.1f} request {text[:300]}')
+    stats.count(report['status'], elapsed, elapsed - budget, k, detail)
     if elapsed > limit:
-        stats.finding(f'hang: {elapsed:.2f} s > budget {budget:g} s + 1 s', k,
-                      f"{report['status']} {report['message'][:150]} {_timing(report)} "
-                      f'load {os.getloadavg()[0]:.1f} request {text[:300]}')
+        stats.finding(f'hang: {elapsed:.2f} s > budget {budget:g} s + 1 s', k, detail)
     obstacles = []
     if h.trajectories[n_traj:]:
         obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request['obstacles'])]
@@ -177,11 +177,11 @@ def _plan_service(h, k, stats, obstacles, detail):
     if 'crash' in box:
         raise CallbackCrash(box['crash'])
     summary = json.loads(box['response'].message)
-    stats.count(summary['status'], elapsed, elapsed - h.budget_s)
+    detail = (f"{summary['status']} {summary['message'][:150]} {_timing(summary)} "
+              f'load {os.getloadavg()[0]:.1f} {detail}')
+    stats.count(summary['status'], elapsed, elapsed - h.budget_s, k, detail)
     if elapsed > limit:
-        stats.finding(f'hang: ~/plan took {elapsed:.2f} s > budget + 1 s', k,
-                      f"{summary['status']} {summary['message'][:150]} {_timing(summary)} "
-                      f'load {os.getloadavg()[0]:.1f} {detail}')
+        stats.finding(f'hang: ~/plan took {elapsed:.2f} s > budget + 1 s', k, detail)
     _check_new_trajectories(h, n_traj, obstacles, k, stats, detail)
     return summary
 
