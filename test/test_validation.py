@@ -253,4 +253,16 @@ def test_plan_queue_bounded_and_cancellable():
     release.set()
     assert wait_for(lambda: newer.done.is_set())
     assert ran == ['a', 'b', 'c', 'b2']                # run() sees the cancel flags
+    # A queued job can be taken out before it starts (the node reports it CANCELED at once);
+    # a running one cannot.
+    release.clear()
+    ran.clear()
+    first, queued = Job('a'), Job('e')
+    assert queue.submit(first, 'a') and wait_for(lambda: ran == ['a'])
+    assert queue.submit(queued, 'e')
+    assert queue.withdraw(queued) and queue.find('e') is None
+    assert not queue.withdraw(queued) and not queue.withdraw(first)
+    release.set()
+    assert wait_for(lambda: first.done.is_set())
+    assert ran == ['a']                                # the withdrawn job never ran
     queue.close()
