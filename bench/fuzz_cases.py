@@ -72,7 +72,9 @@ def mutate_value(rng, old):
     if roll < 0.5:
         return rng.choice(SPECIALS)
     if roll < 0.7:
-        return rng.choice(WRONG_TYPES)
+        # A copy: a later mutation of the same request may write into it (into the shared
+        # constant, it made the next cases differ from a replay and once made a cycle).
+        return copy.deepcopy(rng.choice(WRONG_TYPES))
     if roll < 0.85 and isinstance(old, (int, float)) and not isinstance(old, bool):
         scale = rng.choice([0.5, 0.9, 1.1, 2.0, 10.0, -1.0, 1e3])
         value = old * scale
