@@ -71,6 +71,8 @@ class Stats:
         self.worst_case = None           # ... and its case
         self.checked = 0
         self.longest_gc_pause = 0.0       # s: the collector stops every thread meanwhile
+        self.cpu_past_deadline = 0.0      # s: most CPU time spent past a deadline
+        self.late_starved = 0             # answers past the hang limit, CPU time within it
         if state:
             self.__dict__.update(state)
 
@@ -102,6 +104,8 @@ class Stats:
                 'slowest_answer_s': round(self.slowest, 3),
                 'worst_answer_minus_budget_s': None if over is None else round(over, 3),
                 'longest_gc_pause_s': round(self.longest_gc_pause, 4),
+                'most_cpu_past_the_deadline_s': round(self.cpu_past_deadline, 3),
+                'late_starved': self.late_starved,
                 'closest_to_the_hang_limit': self.worst_case,
                 'examples': self.findings[:40]}
 

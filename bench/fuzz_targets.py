@@ -119,6 +119,43 @@ def _request_budget(request, default):
     return default
 
 
+def _wait_past_deadline(wait, started, budget):
+    """
+    Wait for an answer (``wait(timeout) -> bool``) up to the hang limit and ``GIVE_UP_S``.
+
+    Returns the CPU time [s] this process spent between the deadline (``started`` + the
+    budget) and the answer: 0 when it came in time. On the shared 2-core machine a niced
+    process can get a few per cent of a core, and the wall time past the deadline then
+    measures the scheduler as much as the planner; the CPU time past it is the planner's own
+    overshoot (the longest stretch between two polls of the deadline, plus the report).
+    """
+    if wait(max(0.0, started + budget - time.monotonic())):
+        return 0.0
+    cpu = time.process_time()
+    wait(max(0.0, started + budget + HANG_MARGIN_S + GIVE_UP_S - time.monotonic()))
+    return time.process_time() - cpu
+
+
+def _classify_late(stats, k, elapsed, budget, cpu_past, detail):
+    """
+    Classify an answer that came more than ``HANG_MARGIN_S`` after the deadline.
+
+    Counted as a finding when the process also spent more than ``HANG_MARGIN_S`` of CPU time
+    past the deadline (the planner itself overran); otherwise it was starved of the CPU, which
+    is counted (``late_starved``) and reported beside the findings, with the CPU time.
+    """
+    stats.cpu_past_deadline = max(stats.cpu_past_deadline, cpu_past)
+    if elapsed <= budget + HANG_MARGIN_S:
+        return
+    text = (f'{elapsed:.2f} s > budget {budget:g} s + {HANG_MARGIN_S:g} s, '
+            f'{cpu_past * 1e3:.0f} ms CPU past the deadline')
+    if cpu_past > HANG_MARGIN_S:
+        stats.finding(f'hang: {text}', k, detail)
+    else:
+        stats.late_starved += 1
+        print(f'  [{stats.entry} #{k}] late, starved: {text} :: {detail[:200]}', flush=True)
+
+
 def run_plan_request(h, rng, k, stats):
     from std_msgs.msg import String
     request = mutated_request(rng, k)
@@ -126,7 +163,6 @@ def run_plan_request(h, rng, k, stats):
     text = json.dumps(request)[:-rng.randint(1, 20)] if truncated else json.dumps(request)
     rid = request.get('request_id') if isinstance(request, dict) and not truncated else None
     budget = _request_budget(request, h.budget_s)
-    limit = budget + HANG_MARGIN_S
     h.reset()
     n_reports, n_traj = 0, 0
 
@@ -136,7 +172,8 @@ def run_plan_request(h, rng, k, stats):
     started = time.monotonic()
     _callback(h.node._on_plan_request, String(data=text))
     with h.heard:
-        h.heard.wait_for(lambda: answer() is not None, limit + GIVE_UP_S)
+        cpu_past = _wait_past_deadline(lambda t: h.heard.wait_for(lambda: answer() is not None,
+                                                                  t), started, budget)
     elapsed = time.monotonic() - started
     report = answer()
     if report is None:
@@ -145,8 +182,7 @@ def run_plan_request(h, rng, k, stats):
     detail = (f"{report['status']} {report['message'][:150]} {_timing(report)} "
               f'load {os.getloadavg()[0]:.1f} request {text[:300]}')
     stats.count(report['status'], elapsed, elapsed - budget, k, detail)
-    if elapsed > limit:
-        stats.finding(f'hang: {elapsed:.2f} s > budget {budget:g} s + 1 s', k, detail)
+    _classify_late(stats, k, elapsed, budget, cpu_past, detail)
     obstacles = []
     if h.trajectories[n_traj:]:
         obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request['obstacles'])]
@@ -169,8 +205,8 @@ def _plan_service(h, k, stats, obstacles, detail):
         done.set()
     started = time.monotonic()
     threading.Thread(target=call, daemon=True).start()
-    limit = h.budget_s + HANG_MARGIN_S
-    if not done.wait(limit + GIVE_UP_S):
+    cpu_past = _wait_past_deadline(done.wait, started, h.budget_s)
+    if not done.is_set():
         stats.finding('hang: no ~/plan answer', k, detail)
         return None
     elapsed = time.monotonic() - started
@@ -180,8 +216,7 @@ def _plan_service(h, k, stats, obstacles, detail):
     detail = (f"{summary['status']} {summary['message'][:150]} {_timing(summary)} "
               f'load {os.getloadavg()[0]:.1f} {detail}')
     stats.count(summary['status'], elapsed, elapsed - h.budget_s, k, detail)
-    if elapsed > limit:
-        stats.finding(f'hang: ~/plan took {elapsed:.2f} s > budget + 1 s', k, detail)
+    _classify_late(stats, k, elapsed, h.budget_s, cpu_past, detail)
     _check_new_trajectories(h, n_traj, obstacles, k, stats, detail)
     return summary
 
