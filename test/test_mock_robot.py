@@ -153,8 +153,12 @@ def loop():
 def test_node_logs_rejection_and_keeps_holding(loop):
     robot_node = loop.nodes[1]
     n = len(robot_node.rejections)
+    # The first test of the module: its publisher is matched with the robot's (and the
+    # client's) subscription first. Under load (the node-test loop beside a CPU-bound
+    # process) the message published before the match never reached the robot in 30 s.
+    assert wait_for(lambda: loop.raw_pub.get_subscription_count() >= 2, 60)
     loop.raw_pub.publish(traj([0.0, 0.2, 0.1]))
-    assert wait_for(lambda: len(robot_node.rejections) > n, 30)
+    assert wait_for(lambda: len(robot_node.rejections) > n, 60)
     assert 'strictly increase' in robot_node.rejections[-1]
     assert robot_node.active is None
 

@@ -104,7 +104,10 @@ class Harness:
         return client.call_async(Trigger.Request())
 
     def close(self):
-        self.executor.shutdown(timeout_sec=5.0)
+        # The spin thread ends before the nodes go: destroyed under a spinning executor (its
+        # shutdown took over 5 s under load) a node's guard condition was None in its wait set.
+        self.executor.shutdown(timeout_sec=30.0)
+        self.thread.join(timeout=30.0)
         for node in self.nodes + [self.client]:
             node.destroy_node()
         rclpy.shutdown(context=self.context)
