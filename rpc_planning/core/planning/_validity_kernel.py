@@ -49,34 +49,272 @@ def link_frames(q, fixed_rot, fixed_pos, revolute, rots, poss):
             poss[i, n] = pos
 
 
-@numba.njit(cache=True, nogil=True)
-def lower_bounds(rots, poss, frames, offsets, halves, radii, centres, bounds, out):
-    """
-    Fill out (n, L, K) with capsule-sphere distances, lower bounds of the true distances.
+SPHERE, BOX, CYLINDER = 0, 1, 2   # obstacle kinds of ``lower_bounds`` (cubes are boxes)
+INSIDE = 1e-5       # m: a link axis point this deep inside an obstacle is a sure contact
+FCL_TOLERANCE = 1e-6   # m: never certify a pair that FCL's GJK/EPA may put lower
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+SEARCH_STEPS = 16      # golden-section steps: the bracket shrinks to 0.618^16 = 4.6e-4 of 2 h
 
-    From each link's capsule (frame ``frames[j]``, centre at ``offsets[j]`` in it, axis its
-    z, half length ``halves[j]``, radius ``radii[j]``) to each obstacle's circumscribed sphere
-    (``centres[k]``, ``bounds[k]``).
+
+@numba.njit(cache=True, nogil=True)
+def _solid_gap(kind, px, py, pz, centre, extent):
+    """Return the distance of a point to a box or vertical cylinder (0 inside), and if deeper
+    than INSIDE in it."""
+    dx, dy, dz = px - centre[0], py - centre[1], pz - centre[2]
+    if kind == CYLINDER:
+        radial = math.hypot(dx, dy)
+        gap = math.hypot(max(radial - extent[0], 0.0), max(abs(dz) - extent[2], 0.0))
+        inside = radial < extent[0] - INSIDE and abs(dz) < extent[2] - INSIDE
+    else:
+        ex, ey, ez = abs(dx) - extent[0], abs(dy) - extent[1], abs(dz) - extent[2]
+        gap = math.sqrt(max(ex, 0.0) ** 2 + max(ey, 0.0) ** 2 + max(ez, 0.0) ** 2)
+        inside = ex < -INSIDE and ey < -INSIDE and ez < -INSIDE
+    return gap, inside
+
+
+@numba.njit(cache=True, nogil=True)
+def _footprint_gap(kind, px, py, centre, extent):
+    """Return the horizontal distance of (px, py) to an obstacle's footprint (0 inside)."""
+    dx, dy = px - centre[0], py - centre[1]
+    if kind == BOX:
+        return math.hypot(max(abs(dx) - extent[0], 0.0), max(abs(dy) - extent[1], 0.0))
+    if kind == CYLINDER:
+        return max(math.hypot(dx, dy) - extent[0], 0.0)
+    return math.hypot(dx, dy)          # a sphere: its centre's footprint, a point
+
+
+@numba.njit(cache=True, nogil=True)
+def _prism_bound(kind, c0, c1, c2, ux, uy, half, width, height, centre, extent, radius):
+    """
+    Lower bound of the distance of a prism to an obstacle, or -inf if none is found.
+
+    The prism: the horizontal 2-D capsule (centre (c0, c1), unit direction (ux, uy), half
+    length ``half``, radius ``width``) times the vertical interval c2 +- ``height``. A link
+    whose axis is vertical (a cylinder of the capsule's radius and half length) or
+    horizontal (its section's horizontal and vertical half extents) lies inside it. Against
+    a box or vertical cylinder, which are prisms too, the distance of two prisms is
+    hypot(horizontal gap, vertical gap): a bound when positive. Against a sphere, the
+    distance of its centre minus ``radius``, also when negative.
+    """
+    lo, hi = -half, half
+    t1, t2 = hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo)
+    g1 = _footprint_gap(kind, c0 + t1 * ux, c1 + t1 * uy, centre, extent)
+    g2 = _footprint_gap(kind, c0 + t2 * ux, c1 + t2 * uy, centre, extent)
+    for _ in range(SEARCH_STEPS if half > 0.0 else 0):
+        if g1 <= g2:
+            hi, t2, g2 = t2, t1, g1
+            t1 = hi - GOLDEN * (hi - lo)
+            g1 = _footprint_gap(kind, c0 + t1 * ux, c1 + t1 * uy, centre, extent)
+        else:
+            lo, t1, g1 = t1, t2, g2
+            t2 = lo + GOLDEN * (hi - lo)
+            g2 = _footprint_gap(kind, c0 + t2 * ux, c1 + t2 * uy, centre, extent)
+    t = 0.5 * (lo + hi)
+    horizontal = _footprint_gap(kind, c0 + t * ux, c1 + t * uy, centre, extent) - \
+        (hi - lo) - width
+    vertical = abs(c2 - centre[2]) - height - (0.0 if kind == SPHERE else extent[2])
+    gap = math.hypot(max(horizontal, 0.0), max(vertical, 0.0))
+    if kind == SPHERE:
+        return gap - radius if gap > 0.0 else -np.inf
+    return gap if gap > 0.0 else -np.inf
+
+
+@numba.njit(cache=True, nogil=True)
+def lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, bounds, kinds,
+                 extents, margin, out):
+    """
+    Fill out (n, L, K) with lower bounds of the link-obstacle distances, -inf for sure contacts.
+
+    Each link is enclosed in a capsule (frame ``frames[j]``, centre at ``offsets[j]`` in it,
+    axis its z, half length ``halves[j]``, radius ``radii[j]``). First the capsule against
+    the obstacle's circumscribed sphere (``centres[k]``, ``bounds[k]``); where that is below
+    ``margin``, the capsule against the obstacle's own solid (``kinds[k]``, half extents
+    ``extents[k]``; a sphere's is its circumscribed one): the distance to a convex solid along
+    the axis segment is convex, so a golden-section search gives its minimum d up to the final
+    bracket (1-Lipschitz), and for d > 0, d - radius is a bound, also when negative
+    (translating the capsule by radius - d separates it). An axis point deeper than INSIDE in the solid is a contact for sure (a
+    point of the link's solid inside the obstacle's interior): -inf. Where the bound is
+    still below ``margin`` and the capsule's axis is vertical or horizontal (the tool
+    pointing down, the arm), the link's enclosing prism (``_prism_bound``; ``sections[j]``:
+    the half extents of a box link's section along its frame's x and y, a cylinder's radius
+    twice, 0 for a sphere link) may give a closer one.
     """
     for n in range(rots.shape[1]):
         for j in range(frames.shape[0]):
             f = frames[j]
-            cx = poss[f, n, 0]
-            cy = poss[f, n, 1]
-            cz = poss[f, n, 2]
-            for r in range(3):
-                shift = rots[f, n, r, 0] * offsets[j, 0] + rots[f, n, r, 1] * offsets[j, 1] + \
-                    rots[f, n, r, 2] * offsets[j, 2]
-                if r == 0:
-                    cx += shift
-                elif r == 1:
-                    cy += shift
-                else:
-                    cz += shift
+            o0, o1, o2 = offsets[j, 0], offsets[j, 1], offsets[j, 2]
+            c0 = poss[f, n, 0] + rots[f, n, 0, 0] * o0 + rots[f, n, 0, 1] * o1 + \
+                rots[f, n, 0, 2] * o2
+            c1 = poss[f, n, 1] + rots[f, n, 1, 0] * o0 + rots[f, n, 1, 1] * o1 + \
+                rots[f, n, 1, 2] * o2
+            c2 = poss[f, n, 2] + rots[f, n, 2, 0] * o0 + rots[f, n, 2, 1] * o1 + \
+                rots[f, n, 2, 2] * o2
             ax, ay, az = rots[f, n, 0, 2], rots[f, n, 1, 2], rots[f, n, 2, 2]
+            h = halves[j]
             for k in range(centres.shape[0]):
-                dx, dy, dz = centres[k, 0] - cx, centres[k, 1] - cy, centres[k, 2] - cz
-                along = dx * ax + dy * ay + dz * az
-                along = min(max(along, -halves[j]), halves[j])
+                dx, dy, dz = centres[k, 0] - c0, centres[k, 1] - c1, centres[k, 2] - c2
+                along = min(max(dx * ax + dy * ay + dz * az, -h), h)
                 ex, ey, ez = dx - along * ax, dy - along * ay, dz - along * az
-                out[n, j, k] = math.sqrt(ex * ex + ey * ey + ez * ez) - radii[j] - bounds[k]
+                axis_gap = math.sqrt(ex * ex + ey * ey + ez * ez)
+                value = axis_gap - radii[j] - bounds[k]
+                if kinds[k] == SPHERE:
+                    if axis_gap < bounds[k] - INSIDE:
+                        value = -np.inf
+                elif value < margin:
+                    # Golden-section search (one new evaluation per iteration).
+                    lo, hi = -h, h
+                    t1, t2 = hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo)
+                    g1, _ = _solid_gap(kinds[k], c0 + t1 * ax, c1 + t1 * ay, c2 + t1 * az,
+                                       centres[k], extents[k])
+                    g2, _ = _solid_gap(kinds[k], c0 + t2 * ax, c1 + t2 * ay, c2 + t2 * az,
+                                       centres[k], extents[k])
+                    for _ in range(SEARCH_STEPS if h > 0.0 else 0):
+                        if g1 <= g2:
+                            hi, t2, g2 = t2, t1, g1
+                            t1 = hi - GOLDEN * (hi - lo)
+                            g1, _ = _solid_gap(kinds[k], c0 + t1 * ax, c1 + t1 * ay,
+                                               c2 + t1 * az, centres[k], extents[k])
+                        else:
+                            lo, t1, g1 = t1, t2, g2
+                            t2 = lo + GOLDEN * (hi - lo)
+                            g2, _ = _solid_gap(kinds[k], c0 + t2 * ax, c1 + t2 * ay,
+                                               c2 + t2 * az, centres[k], extents[k])
+                    t = 0.5 * (lo + hi)
+                    gap, inside = _solid_gap(kinds[k], c0 + t * ax, c1 + t * ay,
+                                             c2 + t * az, centres[k], extents[k])
+                    if inside:
+                        value = -np.inf
+                    elif gap > hi - lo:    # (else the axis may enter: keep the sphere bound)
+                        value = max(value, gap - (hi - lo) - radii[j])
+                if value < margin and value > -np.inf and sections[j, 0] > 0.0:
+                    if abs(az) > 1.0 - 1e-9:       # vertical axis: a cylinder around it
+                        value = max(value, _prism_bound(
+                            kinds[k], c0, c1, c2, 1.0, 0.0, 0.0, radii[j], h, centres[k],
+                            extents[k], bounds[k]))
+                    elif abs(az) < 1e-9:           # horizontal axis
+                        norm = math.hypot(ax, ay)
+                        ux, uy = ax / norm, ay / norm
+                        # The section's half extents across the axis, horizontally and
+                        # vertically (its frame's x and y columns).
+                        xs, ys = sections[j, 0], sections[j, 1]
+                        width = abs(-uy * rots[f, n, 0, 0] + ux * rots[f, n, 1, 0]) * xs + \
+                            abs(-uy * rots[f, n, 0, 1] + ux * rots[f, n, 1, 1]) * ys
+                        height = abs(rots[f, n, 2, 0]) * xs + abs(rots[f, n, 2, 1]) * ys
+                        value = max(value, _prism_bound(
+                            kinds[k], c0, c1, c2, ux, uy, h, width, height, centres[k],
+                            extents[k], bounds[k]))
+                out[n, j, k] = value - FCL_TOLERANCE
+
+
+@numba.njit(cache=True, nogil=True)
+def _ik(point, ik, out):
+    """Tool-tip point -> configuration (Eq. 4.27-4.31) with ik = (d1, d4, d5 sin theta4,
+    d5 cos theta4, theta4, theta5), as ``ValidityChecker.ik``."""
+    out[0] = math.atan2(-point[0], point[1])
+    out[1] = point[2] - ik[2] - ik[0]
+    out[2] = math.hypot(point[0], point[1]) - ik[1] - ik[3]
+    out[3] = ik[4]
+    out[4] = ik[5]
+
+
+@numba.njit(cache=True, nogil=True)
+def check_segments(starts, ends, spacing, ik, box, limits, levers, margin, fixed_rot,
+                   fixed_pos, revolute, frames, offsets, halves, radii, sections, centres,
+                   bounds, kinds, extents):
+    """
+    Check tool-tip segments starts[k] -> ends[k] (K, 3) by the box, the limits and the bounds.
+
+    The samples of ``ValidityChecker.segment_valid``: np.linspace steps no longer than
+    ``spacing`` along the tool-tip line and, between the ends' configurations, along the
+    joint-space line (``levers``). A sample outside the box (1e-9 m) or the limits (box[0],
+    box[1]; limits[0], limits[1]; 1e-9) or with a sure contact refutes the segment
+    (status 1). Along each line, a sample with bound b >= ``margin`` certifies the later
+    samples that move less than b - margin from it (conservative advancement, skipped);
+    samples with a smaller bound are returned for FCL (status 2). Status 0: all clear.
+
+    Returns
+    -------
+    status : (K,) int64
+    uncertain : (m, 5) configurations for FCL, and their segment (m,) int64
+
+    """
+    n_seg = starts.shape[0]
+    status = np.zeros(n_seg, np.int64)
+    capacity = 64
+    unc = np.empty((capacity, 5))
+    unc_seg = np.empty(capacity, np.int64)
+    count = 0
+    rots = np.empty((5, 1, 3, 3))
+    poss = np.empty((5, 1, 3))
+    out = np.empty((1, frames.shape[0], centres.shape[0]))
+    q = np.empty((1, 5))
+    q_a = np.empty(5)
+    q_b = np.empty(5)
+    last_q = np.empty(5)
+    point = np.empty(3)
+    for k in range(n_seg):
+        first_unc = count
+        _ik(starts[k], ik, q_a)
+        _ik(ends[k], ik, q_b)
+        length = 0.0
+        travel = 0.0
+        for d in range(3):
+            length += (ends[k, d] - starts[k, d]) ** 2
+        for d in range(5):
+            travel += abs(q_b[d] - q_a[d]) * levers[d]
+        for line in range(2):
+            n = int(math.ceil((math.sqrt(length) if line == 0 else travel) / spacing)) + 1
+            n = max(n, 2)
+            certified_below = -1.0      # the current certificate: radius, around last_q
+            i = 0
+            while i < n and status[k] != 1:
+                s = i / (n - 1.0)
+                if line == 0:
+                    for d in range(3):
+                        point[d] = starts[k, d] + s * (ends[k, d] - starts[k, d])
+                        if point[d] < box[0, d] - 1e-9 or point[d] > box[1, d] + 1e-9:
+                            status[k] = 1
+                    _ik(point, ik, q[0])
+                else:
+                    for d in range(5):
+                        q[0, d] = q_a[d] + s * (q_b[d] - q_a[d])
+                for d in range(5):
+                    if q[0, d] < limits[0, d] - 1e-9 or q[0, d] > limits[1, d] + 1e-9:
+                        status[k] = 1
+                if status[k] == 1 or centres.shape[0] == 0:
+                    i += 1
+                    continue
+                if certified_below > 0.0:
+                    moved = 0.0
+                    for d in range(5):
+                        moved += abs(q[0, d] - last_q[d]) * levers[d]
+                    if moved < certified_below:
+                        i += 1
+                        continue
+                link_frames(q, fixed_rot, fixed_pos, revolute, rots, poss)
+                lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres,
+                             bounds, kinds, extents, margin, out)
+                low = np.inf
+                for j in range(frames.shape[0]):
+                    for o in range(centres.shape[0]):
+                        low = min(low, out[0, j, o])
+                if low == -np.inf:
+                    status[k] = 1
+                elif low < margin:
+                    status[k] = 2
+                    if count == capacity:
+                        capacity *= 2
+                        unc = np.concatenate((unc, np.empty((capacity - count, 5))))
+                        unc_seg = np.concatenate((unc_seg, np.empty(capacity - count,
+                                                                    np.int64)))
+                    unc[count] = q[0]
+                    unc_seg[count] = k
+                    count += 1
+                    certified_below = -1.0
+                else:
+                    certified_below = low - margin
+                    last_q[:] = q[0]
+                i += 1
+        if status[k] == 1:
+            count = first_unc          # refuted: its uncertain samples are not needed
+    return status, unc[:count], unc_seg[:count]

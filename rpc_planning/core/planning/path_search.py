@@ -24,6 +24,7 @@ import numpy as np
 
 from rpc_planning.core.errors import Status
 from rpc_planning.core.planning.path import StepProblem, _nearest_d1_d2
+from rpc_planning.core.planning.path_detour import detour, tighten
 from rpc_planning.core.planning.path_fallback import FALLBACK_BUDGET_S, FALLBACK_PLANNER, \
     LegResult, ompl_path, ompl_simplify, plan_joint_leg, shortcut
 from rpc_planning.core.planning.regions import make_region
@@ -213,7 +214,8 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
 
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
-    timing = {'straight_s': 0.0, 'stepping_s': 0.0, 'fallback_s': 0.0, 'smoothing_s': 0.0}
+    timing = {'straight_s': 0.0, 'detour_s': 0.0, 'stepping_s': 0.0, 'fallback_s': 0.0,
+              'smoothing_s': 0.0}
     t0 = time.perf_counter()
     straight = checker.segment_valid(start, goal)
     if straight and checker.segment_compatible(start, goal):
@@ -221,14 +223,28 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
         pts = np.array([start, goal])
         return LegResult(Status.OK, 'straight segment', pts, 'straight', timing, pts)
     timing['straight_s'] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    regions = [make_region(o) for o in obstacles]
-    raw, steps, backtracks, evaluations, why = sphere_search(robot, checker, start, goal,
-                                                             regions, radius, d_rel, should_stop)
-    timing['stepping_s'] = time.perf_counter() - t0
-    if why == 'canceled':
-        return LegResult(Status.CANCELED, 'canceled', timing=timing)
-    method = 'sphere_stepping+backtrack' if backtracks else 'sphere_stepping'
+    # The thesis' joint-space ranges of a full plan also bound every segment (see above).
+    compatible = checker.segment_compatible if checker.joint_ranges else None
+    raw, steps, backtracks, evaluations = None, [], 0, 0
+    if not checker.joint_ranges:
+        t0 = time.perf_counter()
+        raw = detour(checker, start, goal)
+        timing['detour_s'] = time.perf_counter() - t0
+        method = 'detour'
+    if raw is None:
+        t0 = time.perf_counter()
+        regions = [make_region(o) for o in obstacles]
+        raw, steps, backtracks, evaluations, why = sphere_search(
+            robot, checker, start, goal, regions, radius, d_rel, should_stop)
+        timing['stepping_s'] = time.perf_counter() - t0
+        if why == 'canceled':
+            return LegResult(Status.CANCELED, 'canceled', timing=timing)
+        method = 'sphere_stepping+backtrack' if backtracks else 'sphere_stepping'
+    if raw is None and checker.joint_ranges:
+        t0 = time.perf_counter()
+        raw = detour(checker, start, goal, compatible)
+        timing['detour_s'] = time.perf_counter() - t0
+        method = 'detour'
     if raw is None and straight:
         # Valid, but inside the trajectory stage's joint-space ranges, and stepping found
         # nothing better: the straight segment is still the shortest valid path.
@@ -255,13 +271,15 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
         points = shortcut(raw, lambda a, b: checker.segment_valid(a, b) and
                           checker.segment_compatible(a, b))
     if method.startswith('ompl') and len(points) > 2:
-        points = ompl_simplify(checker, points)
+        points = ompl_simplify(checker, points)    # the fallback planner's own simplifier
+    if len(points) > 2:
+        points = tighten(checker, points, None if method.startswith('ompl') else compatible)
     timing['smoothing_s'] = time.perf_counter() - t0
     return LegResult(Status.OK, f'{len(points) - 2} intermediate points ({method})', points,
                      method, timing, raw, steps, evaluations, backtracks)
 
 
-METHOD_RANK = ('straight', 'sphere_stepping', 'sphere_stepping+backtrack',
+METHOD_RANK = ('straight', 'detour', 'sphere_stepping', 'sphere_stepping+backtrack',
                f'ompl:{FALLBACK_PLANNER}')
 
 
@@ -300,7 +318,8 @@ def plan_waypoint_path(robot, checker, waypoints, q_way, obstacles, options,
     """
     # The request's time budget, when it has one, is also the fallback's (per leg).
     budget = float(options.get('time_budget_s') or FALLBACK_BUDGET_S)
-    timing = {'straight_s': 0.0, 'stepping_s': 0.0, 'fallback_s': 0.0, 'smoothing_s': 0.0}
+    timing = {'straight_s': 0.0, 'detour_s': 0.0, 'stepping_s': 0.0, 'fallback_s': 0.0,
+              'smoothing_s': 0.0}
     joint = 'cartesian' not in waypoints
     nodes = [q_way[0]] if joint else [np.asarray(waypoints['cartesian'][0], float)]
     methods, steps, raw, evaluations, backtracks = [], [], [], 0, 0

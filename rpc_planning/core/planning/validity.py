@@ -19,7 +19,8 @@ import numpy as np
 from rpc_planning.core.errors import Status
 
 from rpc_planning.core.model.kinematics import REVOLUTE
-from rpc_planning.core.planning._validity_kernel import link_frames, lower_bounds
+from rpc_planning.core.planning._validity_kernel import BOX, CYLINDER, SPHERE, \
+    check_segments, link_frames, lower_bounds
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, LINK_NAMES, CollisionModel
 from rpc_planning.core.thesis_tables import thesis_tables
 
@@ -91,9 +92,18 @@ class ValidityChecker:
         self.bounds = np.array([o.size[0] / 2 if o.kind == 'sphere' else
                                 np.hypot(o.size[0] / 2, o.size[2] / 2) if o.kind == 'cylinder'
                                 else np.linalg.norm(o.size) / 2 for o in self.obstacles])
+        self.kinds = np.array([{'sphere': SPHERE, 'cylinder': CYLINDER}.get(o.kind, BOX)
+                               for o in self.obstacles], dtype=np.int64)
+        self.extents = np.array([o.size / 2 for o in self.obstacles]).reshape(-1, 3)
         self._frames = np.array([i for i, _, _ in self.capsules])
         self._halves = np.array([h for _, h, _ in self.capsules], dtype=float)
         self._radii = np.array([r for _, _, r in self.capsules], dtype=float)
+        # Half extents of each link's section across its axis (0: a sphere, no prism).
+        self._sections = np.array([(0.0, 0.0) if LINK_GEOMETRY[i][0] == 'sphere' else
+                                   np.asarray(LINK_GEOMETRY[i][1][:2]) / 2
+                                   if LINK_GEOMETRY[i][0] == 'box' else
+                                   (LINK_GEOMETRY[i][1][0],) * 2 for i, _, _ in self.capsules],
+                                  dtype=float)
         # F_0 = identity, then RpcRobot's fixed transforms F_1 .. F_4 (see its joint_frames).
         fixed = [(np.eye(3), np.zeros(3))] + list(robot.fixed_transforms[:4])
         self._fixed_rot = np.array([f[0] for f in fixed], dtype=float)
@@ -103,6 +113,8 @@ class ValidityChecker:
                                                   else tool_angles, float), (2,))
         self._d5_sin = robot.d5 * np.sin(self._angles[0])
         self._d5_cos = robot.d5 * np.cos(self._angles[0])
+        self._ik_params = np.array([robot.d1, robot.d4, self._d5_sin, self._d5_cos,
+                                    *self._angles])
         self.fcl_calls = 0
         self.joint_ranges = []
 
@@ -120,11 +132,26 @@ class ValidityChecker:
         return rots, poss
 
     def _lower_bounds(self, rots, poss):
-        """Capsule-sphere distance lower bounds, shape (n, n_links, n_obstacles)."""
+        """Link-obstacle distance lower bounds, shape (n, n_links, n_obstacles), -inf: contact."""
         out = np.empty((rots.shape[1], len(self.capsules), len(self.obstacles)))
         lower_bounds(rots, poss, self._frames, self.offsets, self._halves, self._radii,
-                     self.centres, self.bounds, out)
+                     self._sections, self.centres, self.bounds, self.kinds, self.extents,
+                     self.margin, out)
         return out
+
+    def bound_segments(self, starts, ends, spacing=None):
+        """
+        Settle tool-tip segments (K, 3) -> (K, 3) by the bounds (``_validity_kernel``).
+
+        Returns status (K,): 0 valid, 1 refuted, 2 FCL needed at the returned
+        configurations (m, 5), whose segments are the returned indices (m,).
+        """
+        return check_segments(
+            np.ascontiguousarray(starts, dtype=float), np.ascontiguousarray(ends, dtype=float),
+            float(spacing or self.resolution), self._ik_params, WORKSPACE_BOX,
+            self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
+            self._revolute, self._frames, self.offsets, self._halves, self._radii,
+            self._sections, self.centres, self.bounds, self.kinds, self.extents)
 
     def clearance(self, q):
         """
@@ -181,19 +208,24 @@ class ValidityChecker:
         """
         Compute the exact smallest clearance (m) over configurations (n, 5).
 
-        Samples by increasing bound, each exact, until the next sample's bound exceeds the
-        smallest found.
+        FCL pairs of all samples by increasing bound, until the next bound exceeds the
+        smallest distance found (branch and bound over every sample-pair).
         """
         q = np.atleast_2d(np.asarray(q, float))
         if not self.obstacles:
             return np.inf
         rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss).reshape(len(q), -1)
+        bound = self._lower_bounds(rots, poss).reshape(-1)
+        per_sample = len(self.capsules) * len(self.obstacles)
         best = np.inf
-        for n in np.argsort(bound.min(axis=1)):
-            if bound[n].min() >= best:
+        for flat in np.argsort(bound):
+            if bound[flat] >= best:
                 break
-            best = self._exact_clearance(bound[n], rots[:, n], poss[:, n], best)
+            self.fcl_calls += 1
+            n, pair = divmod(int(flat), per_sample)
+            link, obstacle = divmod(pair, len(self.obstacles))
+            best = min(best, self.collision.pair_distance(link, obstacle, rots[:, n],
+                                                          poss[:, n]))
         return float(best)
 
     def segment_clearance(self, a, b, n=21):
@@ -228,11 +260,15 @@ class ValidityChecker:
         sub = q[idx]
         rots, poss = self.frames(sub)
         bound = self._lower_bounds(rots, poss).reshape(len(idx), -1)
-        uncertain = np.flatnonzero(bound.min(axis=1) < self.margin)
+        lowest = bound.min(axis=1)
+        contact = lowest == -np.inf        # an axis point inside an obstacle: no FCL needed
+        if stop_early and contact.any():
+            return np.zeros(len(q), bool)
+        uncertain = np.flatnonzero((lowest < self.margin) & ~contact)
         if stop_early:
             uncertain = uncertain[np.argsort(uncertain % 8 != 0, kind='stable')]
         certified = np.zeros(len(idx), bool)
-        valid = np.ones(len(idx), bool)
+        valid = ~contact
         for n in uncertain:
             if certified[n]:
                 continue
@@ -258,9 +294,12 @@ class ValidityChecker:
         if not self.obstacles:
             return None
         rots, poss = self.frames(np.asarray(q, float)[None])
+        bound = self._lower_bounds(rots, poss)[0]
         worst = None
         for j, (i, _, _) in enumerate(self.capsules):
             for k, obs in enumerate(self.obstacles):
+                if bound[j, k] >= 0:       # a bound: this pair cannot penetrate
+                    continue
                 dist = self.collision.pair_distance(j, k, rots[:, 0], poss[:, 0])
                 if dist < 0 and (worst is None or -dist > worst[0]):
                     worst = (-dist, obs.ident, LINK_NAMES[i])
@@ -319,13 +358,8 @@ class ValidityChecker:
         Both the tool-tip segment a-b (m) and the joint-space segment between their
         configurations.
         """
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        points = a + self._samples(np.linalg.norm(b - a)) * (b - a)
-        if not self.inside_box(points).all():
-            return False
-        q_line = self.ik(points)
-        q = np.concatenate([q_line, self.joint_samples(q_line[0], q_line[-1])])
-        return bool(self.configs_valid(q, stop_early=True).all())
+        from rpc_planning.core.planning.validity_batch import segments_valid
+        return bool(segments_valid(self, a, b)[0])
 
     def use_joint_ranges(self, robot, obstacles):
         """

@@ -1,0 +1,210 @@
+"""
+Detour search: a short valid path through one via point, then tightened (issue 12).
+
+Beyond the thesis. For a leg a -> b whose straight segment is not valid, the candidate via
+points v lie on rings around the segment: at fractions ``FRACTIONS`` of it, offset by
+``OFFSETS`` in ``DIRECTIONS`` directions across it (the first one up, the side obstacles
+are least often on, since they stand on or above the table). The candidates are taken in
+order of their path length |v - a| + |b - v|, a chunk at a time, and the first valid pair of
+segments is the detour; with one convex obstacle it is within a grid step of the shortest
+one-via path. All candidate segments of a chunk are checked in one call
+(``validity_batch.segments_valid``, which refutes most from their bounds without FCL).
+
+:func:`tighten` then shortens any valid path (this detour, or a stepping or OMPL path) under
+the same rule: each interior vertex is pulled towards the chord of its neighbours, and a
+corner is cut (one vertex replaced by two on its segments) when that is valid, all the
+trial positions of one vertex checked in one call. Every move keeps every segment valid, so
+the result is valid and no longer than the input.
+"""
+import numpy as np
+
+from rpc_planning.core.planning.validity_batch import first_valid_group
+
+DIRECTIONS = 8                             # across the segment, 45 degrees apart, up first
+FRACTIONS = np.arange(1, 12) / 12          # along it
+OFFSETS = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m
+INFLATE = ((1.1, 0.01), (1.5, 0.03))       # the needed offset times a, plus b (m): two tries
+TRIES = 6                                  # candidates fully checked per try
+COARSE = 0.02                              # m: spacing of the refuting pre-pass
+PULLS = (1.0, 0.5, 0.25, 0.125)            # fractions of the way to the neighbours' chord
+CUTS = (0.5, 0.3, 0.18, 0.1, 0.05)         # corner cuts, fractions of the adjacent segments
+
+
+def _across(direction):
+    """Two unit vectors across ``direction`` (3,): the vertical's part first, then the side."""
+    up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
+    if np.linalg.norm(up) < 0.1:           # a near-vertical segment: start along x
+        up = np.array([1.0, 0.0, 0.0]) - direction[0] * direction
+    up /= np.linalg.norm(up)
+    return up, np.cross(direction, up)
+
+
+def _blocked_by_bounds(checker, points):
+    """Mask (n,) of tool-tip points whose distance bounds are below the margin (in reach)."""
+    q = checker.ik(points)
+    reach = checker.inside_box(points) & checker.robot.within_limits(q)
+    blocked = np.zeros(len(points), bool)
+    if checker.obstacles and reach.any():
+        rots, poss = checker.frames(q[reach])
+        lowest = checker._lower_bounds(rots, poss).reshape(int(reach.sum()), -1).min(axis=1)
+        blocked[reach] = lowest < checker.margin
+    return blocked
+
+
+def via_candidates(checker, a, b):
+    """
+    Candidate via points for the leg a -> b, shortest first, from a map of the blocked points.
+
+    The points a + s (b - a) + o e (s in FRACTIONS, o in OFFSETS, e one of DIRECTIONS
+    across the segment) are classified blocked or not by the distance bounds alone, one
+    kernel call. For each direction and fraction, m(s) is the offset beyond the largest
+    blocked one. A via point at fraction s_v and offset o puts the segment a -> v
+    at offset o s / s_v at fraction s (and v -> b at o (1 - s) / (1 - s_v)), so it clears the
+    map when o >= max over s of m(s) s_v / s (likewise beyond s_v). Those offsets, per
+    direction and s_v, give the candidates. The map sees the tool-tip lines only, not the
+    joint-space interpolation, so every candidate is still checked in full.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        Via points by increasing |v - a| + |b - v|; n = DIRECTIONS x len(FRACTIONS) at most.
+    ndarray, shape (n, 3)
+        Their unit offset directions, and (n,) offsets and fractions (for the retries).
+
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    direction = (b - a) / np.linalg.norm(b - a)
+    up, side = _across(direction)
+    angle = np.arange(DIRECTIONS) * 2 * np.pi / DIRECTIONS
+    ring = np.cos(angle)[:, None] * up + np.sin(angle)[:, None] * side          # (D, 3)
+    grid = (a + FRACTIONS[None, :, None, None] * (b - a) +
+            OFFSETS[None, None, :, None] * ring[:, None, None])                 # (D, S, O, 3)
+    blocked = _blocked_by_bounds(checker, grid.reshape(-1, 3)).reshape(grid.shape[:3])
+    # m(s): the offset after the largest blocked one (inf when that is the last).
+    last = len(OFFSETS) - 1 - np.argmax(np.flip(blocked, axis=2), axis=2)
+    last = np.where(blocked.any(axis=2), last, -1)
+    needed = np.where(last < len(OFFSETS) - 1, OFFSETS[np.minimum(last + 1,
+                                                                  len(OFFSETS) - 1)], np.inf)
+    s = FRACTIONS
+    # ratio[v, j]: the offset at fraction j per unit offset at the via fraction v.
+    ratio = np.where(s[None, :] <= s[:, None], s[None, :] / s[:, None],
+                     (1 - s[None, :]) / (1 - s[:, None]))
+    offset = np.max(needed[:, None, :] / ratio[None], axis=2)                 # (D, V)
+    dirs = np.broadcast_to(ring[:, None], offset.shape + (3,)).reshape(-1, 3)
+    fractions = np.broadcast_to(s[None], offset.shape).reshape(-1)
+    offset = offset.reshape(-1)
+    keep = np.isfinite(offset)
+    return dirs[keep], offset[keep], fractions[keep]
+
+
+def _first_path(checker, paths, extra):
+    """Index of the first valid path among paths (n, m, 3) (``extra`` on every segment)."""
+    size = paths.shape[1] - 1
+    accept = None if extra is None else (
+        lambda g: all(extra(p, q) for p, q in zip(paths[g, :-1], paths[g, 1:])))
+    return first_valid_group(checker, paths[:, :-1].reshape(-1, 3),
+                             paths[:, 1:].reshape(-1, 3), size, accept, COARSE)
+
+
+def detour(checker, a, b, extra=None):
+    """
+    Find a short valid one-via path a -> v -> b (:func:`via_candidates`).
+
+    Parameters
+    ----------
+    checker : ValidityChecker
+        The validity rule.
+    a, b : ndarray, shape (3,)
+        Valid leg ends (m).
+    extra : callable, optional
+        (p, q) -> bool, a further test every segment must pass (the trajectory stage's
+        joint-space ranges in full plans).
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or None
+
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    dirs, offsets, fractions = via_candidates(checker, a, b)
+    for scale, add in INFLATE:
+        vias = a + fractions[:, None] * (b - a) + (offsets * scale + add)[:, None] * dirs
+        vias = vias[checker.inside_box(vias)]
+        length = np.linalg.norm(vias - a, axis=1) + np.linalg.norm(b - vias, axis=1)
+        vias = vias[np.argsort(length, kind='stable')[:TRIES]]
+        paths = np.stack([np.repeat(a[None], len(vias), 0), vias,
+                          np.repeat(b[None], len(vias), 0)], axis=1)
+        found = _first_path(checker, paths, extra) if len(paths) else -1
+        if found >= 0:
+            return paths[found]
+    return None
+
+
+def _pull(checker, points, i, extra):
+    """Move vertex i towards the chord of its neighbours as far as valid; True if moved."""
+    before, here, after = points[i - 1], points[i], points[i + 1]
+    chord = after - before
+    s = np.clip(np.dot(here - before, chord) / np.dot(chord, chord), 0.0, 1.0)
+    target = before + s * chord
+    if np.linalg.norm(target - here) < 1e-4:
+        return False
+    trials = here + np.array(PULLS)[:, None] * (target - here)
+    found = _first_path(checker, np.stack([np.repeat(before[None], len(trials), 0), trials,
+                                           np.repeat(after[None], len(trials), 0)], axis=1),
+                        extra)
+    if found < 0:
+        return False
+    points[i] = trials[found]
+    return True
+
+
+def _cut(checker, points, i, extra):
+    """Replace vertex i by two points on its segments, as far from it as valid."""
+    before, here, after = points[i - 1], points[i], points[i + 1]
+    cuts = np.array(CUTS)[:, None]
+    first, second = here + cuts * (before - here), here + cuts * (after - here)
+    n = len(cuts)
+    found = _first_path(checker, np.stack([np.repeat(before[None], n, 0), first, second,
+                                           np.repeat(after[None], n, 0)], axis=1), extra)
+    if found < 0:
+        return None
+    return np.concatenate([points[:i], [first[found], second[found]], points[i + 1:]])
+
+
+def tighten(checker, points, extra=None, rounds=1, max_vertices=8):
+    """
+    Shorten a valid path (n, 3) by pulling its vertices and cutting its corners.
+
+    Parameters
+    ----------
+    checker : ValidityChecker
+        The validity rule.
+    points : ndarray, shape (n, 3)
+        A valid path, ends included.
+    extra : callable, optional
+        As in :func:`detour`.
+    rounds : int
+        Pull-and-cut rounds.
+    max_vertices : int
+        Corners are cut only while the path has fewer vertices.
+
+    Returns
+    -------
+    ndarray, shape (m, 3), same ends, valid, no longer than ``points``.
+
+    """
+    points = np.array(points, float)
+    for _ in range(rounds):
+        moved = False
+        for i in range(1, len(points) - 1):
+            moved |= _pull(checker, points, i, extra)
+        i = 1
+        while i < len(points) - 1 and len(points) < max_vertices:
+            cut = _cut(checker, points, i, extra)
+            if cut is not None:
+                points, moved = cut, True
+                i += 1
+            i += 1
+        if not moved:
+            break
+    return points

@@ -1,0 +1,122 @@
+"""
+Many segments checked at once under the validity rule (issue 12, ``validity``).
+
+``ValidityChecker.segment_valid`` checks one segment per call: its samples along the tool-tip
+line and along the joint-space interpolation, link frames and distance bounds by Numba
+kernels, FCL where a bound is not conclusive. Searching for a detour asks the same question
+for dozens of candidate segments. :func:`segments_valid` samples all of them, computes their
+frames and bounds in one kernel call each, and settles most segments from the bounds alone:
+a sample outside the box or the limits, or a link axis point inside an obstacle (a sure
+contact, ``_validity_kernel.lower_bounds``), refutes a segment; all bounds above the margin
+prove it. Only the rest get exact FCL distances, with the same conservative advancement as
+``ValidityChecker.configs_valid``, in the caller's order, and optionally only until the first
+valid one.
+
+The verdict of every segment is the one ``segment_valid`` gives (same samples, same rule);
+test_paths.py checks that.
+"""
+import numpy as np
+
+from rpc_planning.core.planning.validity import LEVERS
+
+
+def segments_valid(checker, starts, ends, first_only=False, coarse=None):
+    """
+    Check tool-tip segments starts[k] -> ends[k], as ``checker.segment_valid`` each.
+
+    Parameters
+    ----------
+    checker : ValidityChecker
+        The validity rule.
+    starts, ends : array_like, shape (K, 3)
+        Segment ends (m).
+    first_only : bool
+        Stop at the first valid segment in the given order (the others left unsettled are
+        reported False).
+    coarse : float, optional
+        Sample spacing (m) of a cheaper pass that only refutes: segments it refutes (a
+        sample outside the box or limits, or a sure contact) are skipped by the full check.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        True where the segment is valid.
+
+    """
+    starts = np.atleast_2d(np.asarray(starts, float))
+    ends = np.atleast_2d(np.asarray(ends, float))
+    valid = np.zeros(len(starts), bool)
+    index = np.arange(len(starts))
+    if coarse is not None and len(starts) > 1:
+        index = index[checker.bound_segments(starts, ends, coarse)[0] != 1]
+    if not len(index):
+        return valid
+    status, uncertain, owner = checker.bound_segments(starts[index], ends[index])
+    for k in range(len(index)):
+        if status[k] == 1:
+            continue
+        if status[k] == 0 or _settle(checker, uncertain[owner == k]):
+            valid[index[k]] = True
+            if first_only:
+                break
+    return valid
+
+
+def _settle(checker, q):
+    """Return True when every configuration (n, 5) is clear, by FCL and advancement."""
+    rots, poss = checker.frames(q)
+    bound = checker._lower_bounds(rots, poss).reshape(len(q), -1)
+    order = np.argsort(np.arange(len(q)) % 8 != 0, kind='stable')   # coarse ones first
+    certified = np.zeros(len(q), bool)
+    for n in order:
+        if certified[n]:
+            continue
+        clear = checker._exact_clearance(bound[n], rots[:, n], poss[:, n],
+                                         stop_below=checker.margin)
+        if clear < checker.margin:
+            return False
+        certified |= np.abs(q - q[n]) @ LEVERS < clear - checker.margin
+    return True
+
+
+def first_valid_group(checker, starts, ends, size, accept=None, coarse=None):
+    """
+    Find the first group of ``size`` consecutive segments that are all valid.
+
+    Parameters
+    ----------
+    checker : ValidityChecker
+        The validity rule.
+    starts, ends : array_like, shape (G * size, 3)
+        Segment ends (m), group g being segments g * size .. (g + 1) * size - 1.
+    size : int
+        Segments per group (the pieces of one candidate path).
+    accept : callable, optional
+        g -> bool, a further test of a group whose segments are valid.
+    coarse : float, optional
+        As in :func:`segments_valid`.
+
+    Returns
+    -------
+    int
+        The group's index, or -1. FCL runs only for the groups up to that one.
+
+    """
+    starts = np.atleast_2d(np.asarray(starts, float))
+    ends = np.atleast_2d(np.asarray(ends, float))
+    groups = np.arange(len(starts) // size)
+    if coarse is not None:
+        refuted = checker.bound_segments(starts, ends, coarse)[0] == 1
+        groups = groups[~refuted.reshape(-1, size).any(axis=1)]
+    if not len(groups):
+        return -1
+    index = (groups[:, None] * size + np.arange(size)).ravel()
+    status, uncertain, owner = checker.bound_segments(starts[index], ends[index])
+    status = status.reshape(-1, size)
+    for i, g in enumerate(groups):
+        if (status[i] == 1).any():
+            continue
+        if all(status[i, s] == 0 or _settle(checker, uncertain[owner == i * size + s])
+               for s in range(size)) and (accept is None or accept(g)):
+            return int(g)
+    return -1
