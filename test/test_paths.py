@@ -15,18 +15,24 @@ from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.path import plan_path
+from rpc_planning.core.planning.path_detour import detour
+from rpc_planning.core.planning.path_search import plan_waypoint_path
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.regions import make_region
 from rpc_planning.core.planning.validity import LEVERS, WORKSPACE_BOX, ValidityChecker
 
 SPACING = 0.005
 
-# Random scene 10 of bench_paths.py (seed 2026): the start lies in the cylinder's shadow
-# region, so no point of the first sphere passes the region test and stepping is blocked.
+# Random scene 66 of bench_paths.py (seed 2026): a box and a sphere on the segment, far
+# apart. The start lies in the sphere's shadow region, so no point of the first sphere passes
+# the region test (stepping is blocked), and no single via point clears both (the detour
+# fails): the OMPL fallback plans it.
 BLOCKED = {
-    'obstacles': [{'id': 'cylinder_0', 'type': 'cylinder', 'radius': 0.05505, 'height': 0.28214,
-                    'position': [-0.17512, 0.19444, 0.25596]}],
-    'start': [-0.4223, 0.2237, 0.2782], 'goal': [0.0863, 0.2227, 0.3794]}
+    'obstacles': [{'id': 'box_0', 'type': 'box', 'size': [0.03591, 0.1129, 0.14698],
+                   'position': [0.22011, 0.21483, 0.46915]},
+                  {'id': 'sphere_1', 'type': 'sphere', 'radius': 0.06618,
+                   'position': [-0.20472, 0.19223, 0.39214]}],
+    'start': [-0.3449, 0.2472, 0.4093], 'goal': [0.3531, 0.215, 0.4838]}
 
 
 def _fine(robot, q_a, q_b):
@@ -186,8 +192,8 @@ def test_goal_in_the_thesis_shadow_but_free_is_planned(robot):
     points = np.asarray(result.path['points'])
     np.testing.assert_allclose(points[[0, -1]], [start, goal])
     assert dense_check(robot, [obstacle_from_dict(sphere)], points) >= 0
-    assert result.path['method'] in ('straight', 'sphere_stepping', 'sphere_stepping+backtrack',
-                                     'ompl:RRTConnect')
+    assert result.path['method'] in ('straight', 'detour', 'sphere_stepping',
+                                     'sphere_stepping+backtrack', 'ompl:RRTConnect')
     # The thesis planner no longer refuses it either (the geometry decides); it may fail.
     assert plan_path(robot, start, goal, [obstacle_from_dict(sphere)]).status.name != \
         'GOAL_IN_COLLISION'
@@ -233,11 +239,14 @@ def test_blocked_stepping_is_solved_by_the_fallback(robot):
     start, goal = np.array(BLOCKED['start']), np.array(BLOCKED['goal'])
     thesis = plan_path(robot, start, goal, obstacles)
     assert thesis.status.name == 'PLANNING_FAILED' and 'no feasible point' in thesis.message
+    checker = ValidityChecker(robot, obstacles)
+    assert not checker.segment_valid(start, goal)
+    assert detour(checker, start, goal) is None
     result = plan(request([start, goal], BLOCKED['obstacles']), robot)
     assert result.ok, result.message
     assert result.path['method'] == 'ompl:RRTConnect'
     timing = result.path['timing']
-    assert timing['fallback_s'] > 0 and set(timing) == {'straight_s', 'stepping_s',
+    assert timing['fallback_s'] > 0 and set(timing) == {'straight_s', 'detour_s', 'stepping_s',
                                                          'fallback_s', 'smoothing_s'}
     points = np.asarray(result.path['points'])
     assert len(points) >= 3 and dense_check(robot, obstacles, points) >= 0
@@ -270,24 +279,38 @@ def test_fallback_smoothing_keeps_every_segment_valid(robot):
 
 def test_thesis_scenes_keep_the_thesis_stepping(robot):
     """
-    Through the pipeline, stepping scenes report their raw thesis points.
+    In a full plan, stepping scenes keep their raw thesis points (before the detour search).
 
-    The nine scenes are either straight (the links clear the obstacle on the straight line)
-    or sphere stepping, whose raw points are reported.
+    A full plan constrains the trajectory by the thesis' joint-space ranges, so its path
+    stage tries the thesis' sphere stepping first; the case 1 and 2 cubes step (Eq. 5.7:
+    steps of R = 0.10 m). With path_only the geometry alone judges, and the detour comes
+    first: shorter, valid, through a single via point.
     """
     from rpc_planning.core.io import scenarios as rpc_io
     import yaml
     for c in (1, 2):
         with open(rpc_io.scenario_path(f'case{c}_cube'), encoding='utf-8') as stream:
             req = yaml.safe_load(stream)
-        req['options']['path_only'] = True
-        result = plan(req, robot)
-        assert result.ok and result.path['method'] == 'sphere_stepping'
-        raw = np.asarray(result.path['stepping_points'][0])
+        obstacles = [obstacle_from_dict(o) for o in req['obstacles']]
+        waypoints = {'cartesian': req['waypoints']['cartesian']}
+        q_way = robot.inverse_kinematics(np.asarray(waypoints['cartesian']))
+        options = {'step_radius': 0.10, 'd_rel': 0.10, 'seed': 0}
+        checker = ValidityChecker(robot, obstacles)
+        checker.use_joint_ranges(robot, obstacles)              # as pipeline's full plan
+        path, _, failure = plan_waypoint_path(robot, checker, waypoints, q_way, obstacles,
+                                              options)
+        assert failure is None and path['method'] == 'sphere_stepping'
+        raw = np.asarray(path['stepping_points'][0])
         np.testing.assert_allclose(np.linalg.norm(np.diff(raw, axis=0), axis=1)[:-1], 0.10,
                                    atol=1e-9)                          # Eq. 5.7
-        obstacles = [obstacle_from_dict(o) for o in req['obstacles']]
-        assert dense_check(robot, obstacles, result.path['points']) >= 0
+        assert dense_check(robot, obstacles, path['points']) >= 0
+        req['options']['path_only'] = True
+        short = plan(req, robot)
+        assert short.ok and short.path['method'] == 'detour'
+        assert dense_check(robot, obstacles, short.path['points']) >= 0
+        length = [np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
+                  for p in (path['points'], short.path['points'])]
+        assert length[1] < length[0]
 
 
 def test_joint_space_request_with_obstacles_gets_a_collision_free_path(robot):

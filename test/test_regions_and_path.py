@@ -167,8 +167,10 @@ def test_full_plan_with_obstacle_is_collision_free(robot, scenario):
     only['options']['path_only'] = True
     report = plan(only, robot).report()
     rpc_io.validate(report, 'plan_report.schema.json')
-    assert 'trajectory' not in report and len(report['path']['steps']) >= 1
-    for step in report['path']['steps']:
+    # With path_only the detour (no stepping steps) comes first; the full plan steps.
+    assert 'trajectory' not in report and report['path']['method'] == 'detour'
+    assert len(result.path['steps']) >= 1
+    for step in result.path['steps']:
         assert {'objective', 'step_length', 'd1', 'd2', 'clearance_point_m',
                 'clearance_segment_m'} <= set(step)
 

@@ -58,8 +58,7 @@ SEARCH_STEPS = 16      # golden-section steps: the bracket shrinks to 0.618^16 =
 
 @numba.njit(cache=True, nogil=True)
 def _solid_gap(kind, px, py, pz, centre, extent):
-    """Return the distance of a point to a box or vertical cylinder (0 inside), and if deeper
-    than INSIDE in it."""
+    """Return a point's distance to a box or vertical cylinder (0 inside), and if INSIDE in."""
     dx, dy, dz = px - centre[0], py - centre[1], pz - centre[2]
     if kind == CYLINDER:
         radial = math.hypot(dx, dy)
@@ -132,8 +131,9 @@ def lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, 
     ``extents[k]``; a sphere's is its circumscribed one): the distance to a convex solid along
     the axis segment is convex, so a golden-section search gives its minimum d up to the final
     bracket (1-Lipschitz), and for d > 0, d - radius is a bound, also when negative
-    (translating the capsule by radius - d separates it). An axis point deeper than INSIDE in the solid is a contact for sure (a
-    point of the link's solid inside the obstacle's interior): -inf. Where the bound is
+    (translating the capsule by radius - d separates it). An axis point deeper than INSIDE in
+    the solid is a contact for sure (a point of the link's solid inside the obstacle's
+    interior): -inf. Where the bound is
     still below ``margin`` and the capsule's axis is vertical or horizontal (the tool
     pointing down, the arm), the link's enclosing prism (``_prism_bound``; ``sections[j]``:
     the half extents of a box link's section along its frame's x and y, a cylinder's radius
@@ -208,8 +208,11 @@ def lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, 
 
 @numba.njit(cache=True, nogil=True)
 def _ik(point, ik, out):
-    """Tool-tip point -> configuration (Eq. 4.27-4.31) with ik = (d1, d4, d5 sin theta4,
-    d5 cos theta4, theta4, theta5), as ``ValidityChecker.ik``."""
+    """
+    Solve the IK of one tool-tip point (Eq. 4.27-4.31), as ``ValidityChecker.ik``.
+
+    ik = (d1, d4, d5 sin theta4, d5 cos theta4, theta4, theta5).
+    """
     out[0] = math.atan2(-point[0], point[1])
     out[1] = point[2] - ik[2] - ik[0]
     out[2] = math.hypot(point[0], point[1]) - ik[1] - ik[3]

@@ -23,7 +23,8 @@ from rpc_planning.core.planning import optim
 from rpc_planning.core.planning._path_kernel import pso_search, step_evaluate
 from rpc_planning.core.errors import Status
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.validity import WORKSPACE_BOX, ValidityChecker, check_waypoints
+from rpc_planning.core.planning.validity import WORKSPACE_BOX, ValidityChecker
+from rpc_planning.core.planning.waypoint_verdicts import check_waypoints
 
 # Tables 6.11-6.13: path-planning populations (300 iterations, tol.cov 1e-3, tol.FP 1e-1).
 PATH_POPULATION = {'fma': 40, 'pso': 20, 'ga': 30}

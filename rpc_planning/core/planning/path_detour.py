@@ -1,28 +1,29 @@
 """
-Detour search: a short valid path through one via point, then tightened (issue 12).
+Detour search: a short valid path through one via point, then pulled in (issue 12).
 
-Beyond the thesis. For a leg a -> b whose straight segment is not valid, the candidate via
-points v lie on rings around the segment: at fractions ``FRACTIONS`` of it, offset by
-``OFFSETS`` in ``DIRECTIONS`` directions across it (the first one up, the side obstacles
-are least often on, since they stand on or above the table). The candidates are taken in
-order of their path length |v - a| + |b - v|, a chunk at a time, and the first valid pair of
-segments is the detour; with one convex obstacle it is within a grid step of the shortest
-one-via path. All candidate segments of a chunk are checked in one call
-(``validity_batch.segments_valid``, which refutes most from their bounds without FCL).
+Beyond the thesis. For a leg a -> b whose straight segment is not valid, a map of blocked
+tool-tip points is made around the segment: at fractions ``FRACTIONS`` of it, offsets
+``OFFSETS`` across it, in ``DIRECTIONS`` directions (up first), classified by the distance
+bounds alone in one kernel call. From it, each direction and via fraction gives the offset
+a via point needs for both of its segments to clear the map (:func:`via_candidates`). The
+shortest ``TRIES`` candidates are checked under the full validity rule (both segments of
+every candidate at once, ``validity_batch.first_valid_group``: most are settled by the
+bounds, FCL runs only up to the first valid one). The map sees the tool-tip lines only;
+the full check also covers the joint-space interpolation.
 
-:func:`tighten` then shortens any valid path (this detour, or a stepping or OMPL path) under
-the same rule: each interior vertex is pulled towards the chord of its neighbours, and a
-corner is cut (one vertex replaced by two on its segments) when that is valid, all the
-trial positions of one vertex checked in one call. Every move keeps every segment valid, so
-the result is valid and no longer than the input.
+:func:`tighten` then shortens a valid path (this detour, a stepping or an OMPL path) under
+the same rule: each interior vertex is pulled towards the chord of its neighbours, and
+optionally each corner cut (one vertex replaced by two on its segments), as far as valid,
+all trial positions of one vertex checked in one call. Every move keeps every segment valid,
+so the result is valid and no longer than the input.
 """
 import numpy as np
 
 from rpc_planning.core.planning.validity_batch import first_valid_group
 
 DIRECTIONS = 8                             # across the segment, 45 degrees apart, up first
-FRACTIONS = np.arange(1, 12) / 12          # along it
-OFFSETS = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m
+FRACTIONS = np.arange(1, 8) / 8            # along it
+OFFSETS = np.array([0.0, 0.02, 0.04, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m, across it
 INFLATE = ((1.1, 0.01), (1.5, 0.03))       # the needed offset times a, plus b (m): two tries
 TRIES = 6                                  # candidates fully checked per try
 COARSE = 0.02                              # m: spacing of the refuting pre-pass
@@ -141,7 +142,7 @@ def detour(checker, a, b, extra=None):
 
 
 def _pull(checker, points, i, extra):
-    """Move vertex i towards the chord of its neighbours as far as valid; True if moved."""
+    """Move vertex i (in place) towards its neighbours' chord as far as valid; True if moved."""
     before, here, after = points[i - 1], points[i], points[i + 1]
     chord = after - before
     s = np.clip(np.dot(here - before, chord) / np.dot(chord, chord), 0.0, 1.0)
@@ -171,9 +172,9 @@ def _cut(checker, points, i, extra):
     return np.concatenate([points[:i], [first[found], second[found]], points[i + 1:]])
 
 
-def tighten(checker, points, extra=None, rounds=1, max_vertices=8):
+def tighten(checker, points, extra=None, cut=False, max_vertices=8):
     """
-    Shorten a valid path (n, 3) by pulling its vertices and cutting its corners.
+    Shorten a valid path (n, 3): pull each vertex in, and optionally cut its corners.
 
     Parameters
     ----------
@@ -183,10 +184,13 @@ def tighten(checker, points, extra=None, rounds=1, max_vertices=8):
         A valid path, ends included.
     extra : callable, optional
         As in :func:`detour`.
-    rounds : int
-        Pull-and-cut rounds.
+    cut : bool
+        Then also cut each corner once (while the path has fewer than ``max_vertices``).
+        On bench_paths.py's scenes the pull alone already gives paths shorter than OMPL's
+        simplified ones; the cut shortens them by another 1-2 % at about the cost of the
+        detour search itself.
     max_vertices : int
-        Corners are cut only while the path has fewer vertices.
+        See ``cut``.
 
     Returns
     -------
@@ -194,17 +198,13 @@ def tighten(checker, points, extra=None, rounds=1, max_vertices=8):
 
     """
     points = np.array(points, float)
-    for _ in range(rounds):
-        moved = False
-        for i in range(1, len(points) - 1):
-            moved |= _pull(checker, points, i, extra)
-        i = 1
-        while i < len(points) - 1 and len(points) < max_vertices:
-            cut = _cut(checker, points, i, extra)
-            if cut is not None:
-                points, moved = cut, True
-                i += 1
+    for i in range(1, len(points) - 1):
+        _pull(checker, points, i, extra)
+    i = 1
+    while cut and i < len(points) - 1 and len(points) < max_vertices:
+        shorter = _cut(checker, points, i, extra)
+        if shorter is not None:
+            points = shorter
             i += 1
-        if not moved:
-            break
+        i += 1
     return points

@@ -28,7 +28,8 @@ from rpc_planning.core.planning.path_detour import detour, tighten
 from rpc_planning.core.planning.path_fallback import FALLBACK_BUDGET_S, FALLBACK_PLANNER, \
     LegResult, ompl_path, ompl_simplify, plan_joint_leg, shortcut
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.validity import check_waypoints  # noqa: F401
+from rpc_planning.core.planning.validity_batch import segment_clearances
+from rpc_planning.core.planning.waypoint_verdicts import check_waypoints  # noqa: F401
 
 MAX_STEPS = 60          # as path.MAX_STEPS: steps of the stepping search per leg
 MAX_BACKTRACKS = 4      # dead ends before the search hands over to the fallback
@@ -272,8 +273,10 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
                           checker.segment_compatible(a, b))
     if method.startswith('ompl') and len(points) > 2:
         points = ompl_simplify(checker, points)    # the fallback planner's own simplifier
-    if len(points) > 2:
-        points = tighten(checker, points, None if method.startswith('ompl') else compatible)
+    if len(points) > 2 and not checker.joint_ranges:
+        # With path_only the geometry alone judges: pull the vertices in (path_detour). A
+        # full plan keeps the thesis-compatible path (the trajectory stage's ranges).
+        points = tighten(checker, points)
     timing['smoothing_s'] = time.perf_counter() - t0
     return LegResult(Status.OK, f'{len(points) - 2} intermediate points ({method})', points,
                      method, timing, raw, steps, evaluations, backtracks)
@@ -356,8 +359,5 @@ def plan_waypoint_path(robot, checker, waypoints, q_way, obstacles, options,
                 'timing': timing, 'steps': steps, 'stepping_points': raw, 'algorithm': 'grid',
                 'evaluations': evaluations, 'backtracks': backtracks,
                 'clearance_points_m': [float(c) for c in checker.clearance(q_path)],
-                'clearance_segments_m': [
-                    checker.segment_clearance(a, b) if not joint else
-                    checker.min_clearance(a + np.linspace(0, 1, 21)[:, None] * (b - a))
-                    for a, b in zip(nodes[:-1], nodes[1:])]}
+                'clearance_segments_m': segment_clearances(checker, nodes, joint)}
     return path, q_path, None

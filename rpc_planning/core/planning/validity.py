@@ -10,13 +10,14 @@ limits and clear. A segment is valid when its samples, no farther apart than ``r
 end configurations, are all valid.
 
 The thesis regions (Eq. 5.8) are not part of this rule: they are the stepping heuristic of
-``path.plan_path``. Cost: each link is bounded by a capsule and each obstacle by its
-circumscribed sphere; FCL distances are computed only for the pairs whose bound is below the
-margin, so a check far from every obstacle is pure NumPy.
+``path.plan_path``. Cost: each link is bounded by a capsule (and, with a vertical or
+horizontal axis, a prism) and each obstacle by its circumscribed sphere and its own solid
+(``_validity_kernel``); FCL distances are computed only for the pairs whose bound is below the
+margin, so a check far from every obstacle needs none. Segments are checked by one compiled
+kernel (sampling, IK, bounds, conservative advancement) and FCL for what it leaves open
+(``validity_batch``).
 """
 import numpy as np
-
-from rpc_planning.core.errors import Status
 
 from rpc_planning.core.model.kinematics import REVOLUTE
 from rpc_planning.core.planning._validity_kernel import BOX, CYLINDER, SPHERE, \
@@ -390,45 +391,3 @@ class ValidityChecker:
     def joint_segment_valid(self, q_a, q_b):
         """Check the joint-space segment q_a-q_b: True when valid at every sample."""
         return bool(self.configs_valid(self.joint_samples(q_a, q_b), stop_early=True).all())
-
-    def path_valid(self, points, joint=False):
-        """Every segment of a path (n, 3) tool-tip points, or (n, 5) configurations."""
-        check = self.joint_segment_valid if joint else self.segment_valid
-        return all(check(a, b) for a, b in zip(points[:-1], points[1:]))
-
-
-def check_waypoints(checker, q_way, points=None):
-    """
-    Refuse waypoints that the links make penetrate an obstacle (the geometric truth).
-
-    Parameters
-    ----------
-    checker : ValidityChecker
-        The validity rule.
-    q_way : ndarray, shape (n, 5)
-        The waypoints' configurations.
-    points : ndarray, shape (n, 3), optional
-        Tool-tip waypoints of a Cartesian request (then also checked against the box).
-
-    Returns
-    -------
-    (Status, str) or None
-        START_IN_COLLISION for waypoint 0, GOAL_IN_COLLISION for the others (naming the
-        waypoint, the obstacle, the link and the depth), INVALID_GOAL outside the workspace
-        box; None when every waypoint is free.
-
-    """
-    for index, q in enumerate(q_way):
-        contact = checker.worst_contact(q)
-        which = 'start' if index == 0 else 'goal' if index == len(q_way) - 1 else \
-            f'waypoint {index}'
-        if contact is not None:
-            depth, ident, link = contact
-            status = Status.START_IN_COLLISION if index == 0 else Status.GOAL_IN_COLLISION
-            return status, (f'the {which} configuration penetrates obstacle {ident!r} with the '
-                            f'{link} link by {depth:.4f} m; move the {which} or the obstacle')
-        if points is not None and index > 0 and not checker.inside_box(points[index])[0]:
-            return Status.INVALID_GOAL, (
-                f'the {which} {np.round(points[index], 4).tolist()} lies outside the workspace '
-                f'box {WORKSPACE_BOX.tolist()} (Eq. 5.3-5.5); move it inside')
-    return None

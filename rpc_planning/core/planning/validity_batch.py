@@ -120,3 +120,54 @@ def first_valid_group(checker, starts, ends, size, accept=None, coarse=None):
                for s in range(size)) and (accept is None or accept(g)):
             return int(g)
     return -1
+
+
+def segment_clearances(checker, nodes, joint=False, n=11):
+    """
+    Exact clearance (m) of each segment of a path, at n samples per line (the report's value).
+
+    Parameters
+    ----------
+    checker : ValidityChecker
+        The validity rule.
+    nodes : ndarray, shape (m, 3) or (m, 5)
+        Tool-tip points, or configurations with ``joint``.
+    joint : bool
+        Configurations: the joint-space line only; else the tool-tip line and the joint-space
+        line between their configurations (as ``ValidityChecker.segment_clearance``).
+    n : int
+        Samples per line.
+
+    Returns
+    -------
+    list of float, m - 1 values; +inf without obstacles.
+
+    """
+    nodes = np.asarray(nodes, float)
+    if not checker.obstacles or len(nodes) < 2:
+        return [np.inf] * (len(nodes) - 1)
+    s = np.linspace(0.0, 1.0, n)[None, :, None]
+    q_nodes = nodes if joint else checker.ik(nodes)
+    parts = [q_nodes[:-1, None] + s * (q_nodes[1:] - q_nodes[:-1])[:, None]]
+    if not joint:
+        line = nodes[:-1, None] + s * (nodes[1:] - nodes[:-1])[:, None]
+        parts.append(checker.ik(line.reshape(-1, 3)).reshape(len(nodes) - 1, n, 5))
+    q = np.concatenate(parts, axis=1)                           # (m - 1, samples, 5)
+    per_segment = q.shape[1]
+    rots, poss = checker.frames(q.reshape(-1, 5))
+    bound = checker._lower_bounds(rots, poss).reshape(len(q), -1)
+    pairs = len(checker.capsules) * len(checker.obstacles)
+    out = []
+    for k in range(len(q)):
+        best = np.inf
+        for flat in np.argsort(bound[k]):       # branch and bound over sample-pairs
+            if bound[k, flat] >= best:
+                break
+            sample, pair = divmod(int(flat), pairs)
+            link, obstacle = divmod(pair, len(checker.obstacles))
+            index = k * per_segment + sample
+            checker.fcl_calls += 1
+            best = min(best, checker.collision.pair_distance(link, obstacle, rots[:, index],
+                                                             poss[:, index]))
+        out.append(float(best))
+    return out
