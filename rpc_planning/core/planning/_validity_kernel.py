@@ -119,6 +119,36 @@ def _prism_bound(kind, c0, c1, c2, ux, uy, half, width, height, centre, extent, 
 
 
 @numba.njit(cache=True, nogil=True)
+def _capsule_bound(kind, c0, c1, c2, ax, ay, az, h, radius, centre, extent, value):
+    """
+    Improve a bound ``value`` by the capsule against a box or cylinder solid, or -inf.
+
+    Golden-section search (one new evaluation per iteration) of the axis' distance to the
+    solid; -inf when the axis point found lies deeper than INSIDE in it.
+    """
+    lo, hi = -h, h
+    t1, t2 = hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo)
+    g1, _ = _solid_gap(kind, c0 + t1 * ax, c1 + t1 * ay, c2 + t1 * az, centre, extent)
+    g2, _ = _solid_gap(kind, c0 + t2 * ax, c1 + t2 * ay, c2 + t2 * az, centre, extent)
+    for _ in range(SEARCH_STEPS if h > 0.0 else 0):
+        if g1 <= g2:
+            hi, t2, g2 = t2, t1, g1
+            t1 = hi - GOLDEN * (hi - lo)
+            g1, _ = _solid_gap(kind, c0 + t1 * ax, c1 + t1 * ay, c2 + t1 * az, centre, extent)
+        else:
+            lo, t1, g1 = t1, t2, g2
+            t2 = lo + GOLDEN * (hi - lo)
+            g2, _ = _solid_gap(kind, c0 + t2 * ax, c1 + t2 * ay, c2 + t2 * az, centre, extent)
+    t = 0.5 * (lo + hi)
+    gap, inside = _solid_gap(kind, c0 + t * ax, c1 + t * ay, c2 + t * az, centre, extent)
+    if inside:
+        return -np.inf
+    if gap > hi - lo:        # (else the axis may enter: keep the bound given)
+        return max(value, gap - (hi - lo) - radius)
+    return value
+
+
+@numba.njit(cache=True, nogil=True)
 def lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, bounds, kinds,
                  extents, margin, out):
     """
@@ -157,36 +187,11 @@ def lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, 
                 ex, ey, ez = dx - along * ax, dy - along * ay, dz - along * az
                 axis_gap = math.sqrt(ex * ex + ey * ey + ez * ez)
                 value = axis_gap - radii[j] - bounds[k]
-                if kinds[k] == SPHERE:
-                    if axis_gap < bounds[k] - INSIDE:
-                        value = -np.inf
-                elif value < margin:
-                    # Golden-section search (one new evaluation per iteration).
-                    lo, hi = -h, h
-                    t1, t2 = hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo)
-                    g1, _ = _solid_gap(kinds[k], c0 + t1 * ax, c1 + t1 * ay, c2 + t1 * az,
-                                       centres[k], extents[k])
-                    g2, _ = _solid_gap(kinds[k], c0 + t2 * ax, c1 + t2 * ay, c2 + t2 * az,
-                                       centres[k], extents[k])
-                    for _ in range(SEARCH_STEPS if h > 0.0 else 0):
-                        if g1 <= g2:
-                            hi, t2, g2 = t2, t1, g1
-                            t1 = hi - GOLDEN * (hi - lo)
-                            g1, _ = _solid_gap(kinds[k], c0 + t1 * ax, c1 + t1 * ay,
-                                               c2 + t1 * az, centres[k], extents[k])
-                        else:
-                            lo, t1, g1 = t1, t2, g2
-                            t2 = lo + GOLDEN * (hi - lo)
-                            g2, _ = _solid_gap(kinds[k], c0 + t2 * ax, c1 + t2 * ay,
-                                               c2 + t2 * az, centres[k], extents[k])
-                    t = 0.5 * (lo + hi)
-                    gap, inside = _solid_gap(kinds[k], c0 + t * ax, c1 + t * ay,
-                                             c2 + t * az, centres[k], extents[k])
-                    if inside:
-                        value = -np.inf
-                    elif gap > hi - lo:    # (else the axis may enter: keep the sphere bound)
-                        value = max(value, gap - (hi - lo) - radii[j])
-                if value < margin and value > -np.inf and sections[j, 0] > 0.0:
+                if kinds[k] == SPHERE and axis_gap < bounds[k] - INSIDE:
+                    value = -np.inf
+                # The prism first (cheap, and exact for the tool pointing down), then the
+                # capsule against the solid (which also finds sure contacts).
+                if margin > value > -np.inf and sections[j, 0] > 0.0:
                     if abs(az) > 1.0 - 1e-9:       # vertical axis: a cylinder around it
                         value = max(value, _prism_bound(
                             kinds[k], c0, c1, c2, 1.0, 0.0, 0.0, radii[j], h, centres[k],
@@ -203,6 +208,9 @@ def lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, 
                         value = max(value, _prism_bound(
                             kinds[k], c0, c1, c2, ux, uy, h, width, height, centres[k],
                             extents[k], bounds[k]))
+                if margin > value > -np.inf and kinds[k] != SPHERE:
+                    value = _capsule_bound(kinds[k], c0, c1, c2, ax, ay, az, h, radii[j],
+                                           centres[k], extents[k], value)
                 out[n, j, k] = value - FCL_TOLERANCE
 
 

@@ -26,7 +26,7 @@ FRACTIONS = np.arange(1, 8) / 8            # along it
 OFFSETS = np.array([0.0, 0.02, 0.04, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m, across it
 INFLATE = ((1.1, 0.01), (1.5, 0.03))       # the needed offset times a, plus b (m): two tries
 TRIES = 6                                  # candidates fully checked per try
-COARSE = 0.02                              # m: spacing of the refuting pre-pass
+COARSE = None                              # no refuting pre-pass (the full pass stops early)
 PULLS = (1.0, 0.5, 0.25, 0.125)            # fractions of the way to the neighbours' chord
 CUTS = (0.5, 0.3, 0.18, 0.1, 0.05)         # corner cuts, fractions of the adjacent segments
 

@@ -99,7 +99,7 @@ def first_valid_group(checker, starts, ends, size, accept=None, coarse=None):
     Returns
     -------
     int
-        The group's index, or -1. FCL runs only for the groups up to that one.
+        The group's index, or -1. The full check runs only for the groups up to that one.
 
     """
     starts = np.atleast_2d(np.asarray(starts, float))
@@ -108,15 +108,13 @@ def first_valid_group(checker, starts, ends, size, accept=None, coarse=None):
     if coarse is not None:
         refuted = checker.bound_segments(starts, ends, coarse)[0] == 1
         groups = groups[~refuted.reshape(-1, size).any(axis=1)]
-    if not len(groups):
-        return -1
-    index = (groups[:, None] * size + np.arange(size)).ravel()
-    status, uncertain, owner = checker.bound_segments(starts[index], ends[index])
-    status = status.reshape(-1, size)
-    for i, g in enumerate(groups):
-        if (status[i] == 1).any():
+    # The full pass group by group: the first valid one is often among the first.
+    for g in groups:
+        pieces = slice(g * size, (g + 1) * size)
+        status, uncertain, owner = checker.bound_segments(starts[pieces], ends[pieces])
+        if (status == 1).any():
             continue
-        if all(status[i, s] == 0 or _settle(checker, uncertain[owner == i * size + s])
+        if all(status[s] == 0 or _settle(checker, uncertain[owner == s])
                for s in range(size)) and (accept is None or accept(g)):
             return int(g)
     return -1
