@@ -1,8 +1,10 @@
 """
 Path planning on real scenes (issue 12): ours against OMPL RRTConnect + simplify.
 
-Ours is ``pipeline.plan`` with default options, path only; OMPL has 1 s; side by side in one
-run.
+Ours is ``pipeline.plan`` with default options, path only (timed as the whole call:
+validation, waypoint verdicts, path stage and report); OMPL has 1 s; side by side in one
+run, scene by scene. The sum of ours' ``path.timing`` stages (the planning proper, without
+the validation and the report's clearances) is printed as well.
 
 Scenes: the nine Table 6.1 scenes and ``--random`` seeded random scenes. A random scene has a
 start and a goal drawn in the workspace box (at least 0.2 m apart, tool pointing down) and
@@ -160,6 +162,7 @@ def main():
         points = np.asarray(result.path['points']) if result.ok else None
         ok = result.ok and dense_valid(robot, model, points)
         row['ours'] = {'ok': ok, 'time': elapsed, 'cpu': cpu,
+                           'stages': sum((result.path or {}).get('timing', {}).values()),
                            'length': path_length(points) if ok else np.nan,
                            'method': (result.path or {}).get('method'),
                            'status': result.status.name,
@@ -206,6 +209,9 @@ def main():
               f'{np.median([r["ours"]["length"] for r in both]):.4f} / '
               f'{np.median([r[key]["length"] for r in both]):.4f} m; median time ratio '
               f'{speed:.3f} (CPU {speed_cpu:.3f}); solved by OMPL but not by us: {missed}')
+    print(f"\nours, path stages only (sum of path.timing): median "
+          f"{np.median([r['ours']['stages'] for r in rows]) * 1e3:.1f} ms; thesis scenes: "
+          f"{[(r['name'], r['ours']['method']) for r in rows[:9]]}")
     methods = {}
     for r in rows:
         methods[r['ours']['method']] = methods.get(r['ours']['method'], 0) + 1

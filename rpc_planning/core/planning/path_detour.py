@@ -37,7 +37,9 @@ def _across(direction):
     if np.linalg.norm(up) < 0.1:           # a near-vertical segment: start along x
         up = np.array([1.0, 0.0, 0.0]) - direction[0] * direction
     up /= np.linalg.norm(up)
-    return up, np.cross(direction, up)
+    d, u = direction, up                   # d x u, written out (np.cross is slow on (3,))
+    return up, np.array([d[1] * u[2] - d[2] * u[1], d[2] * u[0] - d[0] * u[2],
+                         d[0] * u[1] - d[1] * u[0]])
 
 
 def _blocked_by_bounds(checker, points):

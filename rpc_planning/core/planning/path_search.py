@@ -265,7 +265,9 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
                              timing=timing, steps=steps, evaluations=evaluations,
                              backtracks=backtracks)
     t0 = time.perf_counter()
-    if method.startswith('ompl'):
+    if method == 'detour':
+        points = raw        # one via point: its shortcut, the straight segment, is not valid
+    elif method.startswith('ompl'):
         points = shortcut(raw, checker.segment_valid)
     else:
         # Keep the stepping path's compatibility with the trajectory stage's ranges.
