@@ -56,7 +56,7 @@ def _blocked_by_bounds(checker, points):
 
 def via_candidates(checker, a, b):
     """
-    Candidate via points for the leg a -> b, shortest first, from a map of the blocked points.
+    Candidate via points for the leg a -> b, from a map of the blocked points.
 
     The points a + s (b - a) + o e (s in FRACTIONS, o in OFFSETS, e one of DIRECTIONS
     across the segment) are classified blocked or not by the distance bounds alone, one
@@ -69,10 +69,13 @@ def via_candidates(checker, a, b):
 
     Returns
     -------
-    ndarray, shape (n, 3)
-        Via points by increasing |v - a| + |b - v|; n = DIRECTIONS x len(FRACTIONS) at most.
-    ndarray, shape (n, 3)
-        Their unit offset directions, and (n,) offsets and fractions (for the retries).
+    directions : ndarray, shape (n, 3)
+        Unit offset directions; n <= DIRECTIONS x len(FRACTIONS) (those with a finite offset).
+    offsets : ndarray, shape (n,)
+        The offsets (m) the map asks for.
+    fractions : ndarray, shape (n,)
+        The via fractions s_v. The via point is a + s_v (b - a) + offset x direction;
+        :func:`detour` inflates the offsets and sorts by path length.
 
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
