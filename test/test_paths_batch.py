@@ -19,8 +19,6 @@ CENTRES = [np.array([0.0, 0.35, 0.45]), np.array([0.2, 0.3, 0.35]),
            np.array([-0.25, 0.25, 0.30])]
 
 
-
-
 def test_bounds_never_exceed_the_fcl_distance(robot, rng):
     """Every bound <= FCL's signed distance; -inf (a sure contact) only where FCL < 0."""
     checked = contacts = tight = 0
@@ -48,7 +46,7 @@ def test_bounds_never_exceed_the_fcl_distance(robot, rng):
 
 
 def _reference_segment_valid(checker, a, b):
-    """The sample-by-sample check (configs_valid) on segment_valid's samples."""
+    """Check segment_valid's samples one by one (configs_valid), the reference verdict."""
     points = a + checker._samples(np.linalg.norm(b - a)) * (b - a)
     if not checker.inside_box(points).all():
         return False
