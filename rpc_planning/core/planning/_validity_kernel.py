@@ -329,3 +329,61 @@ def check_segments(starts, ends, spacing, ik, box, limits, levers, margin, fixed
         if status[k] == 1:
             count = first_unc          # refuted: its uncertain samples are not needed
     return status, unc[:count], unc_seg[:count]
+
+
+@numba.njit(cache=True, nogil=True)
+def outermost_blocked(grid, ik, box, limits, levers, margin, fixed_rot, fixed_pos, revolute,
+                      frames, offsets, halves, radii, sections, centres, bounds, kinds,
+                      extents):
+    """
+    Index of the outermost blocked point of each row of grid (D, S, O, 3), -1 if none.
+
+    A tool-tip point is blocked when it is inside the box and its IK within the limits
+    (1e-9, as ``check_segments``) and one of its link bounds is below ``margin``. Each row
+    (the offsets of one direction and fraction, increasing) is scanned from its last point
+    inwards and stops at the first blocked one: the detour map (``path_detour``) needs only
+    that index. A point with bound b >= margin certifies the next ones of its row whose link
+    points move less than b - margin from it (``levers``, conservative advancement).
+    """
+    n_dir, n_frac, n_off = grid.shape[0], grid.shape[1], grid.shape[2]
+    last = np.full((n_dir, n_frac), -1, np.int64)
+    rots = np.empty((5, 1, 3, 3))
+    poss = np.empty((5, 1, 3))
+    out = np.empty((1, frames.shape[0], centres.shape[0]))
+    q = np.empty((1, 5))
+    last_q = np.empty(5)
+    for d in range(n_dir):
+        for s in range(n_frac):
+            certified_below = -1.0
+            for o in range(n_off - 1, -1, -1):
+                reach = True
+                for c in range(3):
+                    if grid[d, s, o, c] < box[0, c] - 1e-9 or grid[d, s, o, c] > box[1, c] + 1e-9:
+                        reach = False
+                if not reach:
+                    continue
+                _ik(grid[d, s, o], ik, q[0])
+                for c in range(5):
+                    if q[0, c] < limits[0, c] - 1e-9 or q[0, c] > limits[1, c] + 1e-9:
+                        reach = False
+                if not reach:
+                    continue
+                if certified_below > 0.0:
+                    moved = 0.0
+                    for c in range(5):
+                        moved += abs(q[0, c] - last_q[c]) * levers[c]
+                    if moved < certified_below:
+                        continue
+                link_frames(q, fixed_rot, fixed_pos, revolute, rots, poss)
+                lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres,
+                             bounds, kinds, extents, margin, out)
+                low = np.inf
+                for j in range(frames.shape[0]):
+                    for k in range(centres.shape[0]):
+                        low = min(low, out[0, j, k])
+                if low < margin:
+                    last[d, s] = o
+                    break
+                certified_below = low - margin
+                last_q[:] = q[0]
+    return last

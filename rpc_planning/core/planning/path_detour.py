@@ -12,10 +12,10 @@ bounds, FCL runs only up to the first valid one). The map sees the tool-tip line
 the full check also covers the joint-space interpolation.
 
 :func:`tighten` then shortens a valid path (this detour, a stepping or an OMPL path) under
-the same rule: each interior vertex is pulled towards the chord of its neighbours, and
-optionally each corner cut (one vertex replaced by two on its segments), as far as valid,
-all trial positions of one vertex checked in one call. Every move keeps every segment valid,
-so the result is valid and no longer than the input.
+the same rule: each interior vertex is pulled towards the chord of its neighbours as far as
+valid (the fraction of the way bisected), and optionally each corner cut (one vertex
+replaced by two on its segments), all trial cuts of one vertex checked in one call. Every
+move keeps every segment valid, so the result is valid and no longer than the input.
 """
 import numpy as np
 
@@ -27,7 +27,7 @@ OFFSETS = np.array([0.0, 0.02, 0.04, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m, 
 INFLATE = ((1.1, 0.01), (1.5, 0.03))       # the needed offset times a, plus b (m): two tries
 TRIES = 6                                  # candidates fully checked per try
 COARSE = None                              # no refuting pre-pass (the full pass stops early)
-PULLS = (1.0, 0.5, 0.25, 0.125)            # fractions of the way to the neighbours' chord
+PULL_DEPTH = 4      # bisection steps of the pull (fraction of the way to the chord, to 1/16)
 CUTS = (0.5, 0.3, 0.18, 0.1, 0.05)         # corner cuts, fractions of the adjacent segments
 
 
@@ -42,25 +42,14 @@ def _across(direction):
                          d[0] * u[1] - d[1] * u[0]])
 
 
-def _blocked_by_bounds(checker, points):
-    """Mask (n,) of tool-tip points whose distance bounds are below the margin (in reach)."""
-    q = checker.ik(points)
-    reach = checker.inside_box(points) & checker.robot.within_limits(q)
-    blocked = np.zeros(len(points), bool)
-    if checker.obstacles and reach.any():
-        rots, poss = checker.frames(q[reach])
-        lowest = checker._lower_bounds(rots, poss).reshape(int(reach.sum()), -1).min(axis=1)
-        blocked[reach] = lowest < checker.margin
-    return blocked
-
-
 def via_candidates(checker, a, b):
     """
     Candidate via points for the leg a -> b, from a map of the blocked points.
 
     The points a + s (b - a) + o e (s in FRACTIONS, o in OFFSETS, e one of DIRECTIONS
-    across the segment) are classified blocked or not by the distance bounds alone, one
-    kernel call. For each direction and fraction, m(s) is the offset beyond the largest
+    across the segment) are classified blocked or not by the distance bounds alone, in one
+    kernel call that scans each direction and fraction from the largest offset inwards
+    (``ValidityChecker.outermost_blocked``). m(s) is the offset beyond the outermost
     blocked one. A via point at fraction s_v and offset o puts the segment a -> v
     at offset o s / s_v at fraction s (and v -> b at o (1 - s) / (1 - s_v)), so it clears the
     map when o >= max over s of m(s) s_v / s (likewise beyond s_v). Those offsets, per
@@ -85,10 +74,9 @@ def via_candidates(checker, a, b):
     ring = np.cos(angle)[:, None] * up + np.sin(angle)[:, None] * side          # (D, 3)
     grid = (a + FRACTIONS[None, :, None, None] * (b - a) +
             OFFSETS[None, None, :, None] * ring[:, None, None])                 # (D, S, O, 3)
-    blocked = _blocked_by_bounds(checker, grid.reshape(-1, 3)).reshape(grid.shape[:3])
-    # m(s): the offset after the largest blocked one (inf when that is the last).
-    last = len(OFFSETS) - 1 - np.argmax(np.flip(blocked, axis=2), axis=2)
-    last = np.where(blocked.any(axis=2), last, -1)
+    # m(s): the offset after the outermost blocked one (inf when that is the last).
+    last = checker.outermost_blocked(grid) if checker.obstacles else \
+        np.full(grid.shape[:2], -1)
     needed = np.where(last < len(OFFSETS) - 1, OFFSETS[np.minimum(last + 1,
                                                                   len(OFFSETS) - 1)], np.inf)
     s = FRACTIONS
@@ -147,20 +135,28 @@ def detour(checker, a, b, extra=None):
 
 
 def _pull(checker, points, i, extra):
-    """Move vertex i (in place) towards its neighbours' chord as far as valid; True if moved."""
+    """
+    Move vertex i (in place) towards its neighbours' chord as far as valid; True if moved.
+
+    The fraction of the way is bisected (``PULL_DEPTH`` checks: 1/2, then 1/4 or 3/4, ...);
+    the largest valid fraction found is kept. The chord itself (fraction 1) is not tried:
+    after the shortcut or for a detour it is not valid.
+    """
     before, here, after = points[i - 1], points[i], points[i + 1]
     chord = after - before
     s = np.clip(np.dot(here - before, chord) / np.dot(chord, chord), 0.0, 1.0)
     target = before + s * chord
     if np.linalg.norm(target - here) < 1e-4:
         return False
-    trials = here + np.array(PULLS)[:, None] * (target - here)
-    found = _first_path(checker, np.stack([np.repeat(before[None], len(trials), 0), trials,
-                                           np.repeat(after[None], len(trials), 0)], axis=1),
-                        extra)
-    if found < 0:
+    low, step, best = 0.0, 0.5, None
+    for _ in range(PULL_DEPTH):
+        trial = here + (low + step) * (target - here)
+        if _first_path(checker, np.array([[before, trial, after]]), extra) == 0:
+            low, best = low + step, trial
+        step /= 2
+    if best is None:
         return False
-    points[i] = trials[found]
+    points[i] = best
     return True
 
 

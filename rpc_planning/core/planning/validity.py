@@ -21,7 +21,7 @@ import numpy as np
 
 from rpc_planning.core.model.kinematics import REVOLUTE
 from rpc_planning.core.planning._validity_kernel import BOX, CYLINDER, SPHERE, \
-    check_segments, link_frames, lower_bounds
+    check_segments, link_frames, lower_bounds, outermost_blocked
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, LINK_NAMES, CollisionModel
 from rpc_planning.core.thesis_tables import thesis_tables
 
@@ -132,12 +132,19 @@ class ValidityChecker:
         link_frames(q, self._fixed_rot, self._fixed_pos, self._revolute, rots, poss)
         return rots, poss
 
-    def _lower_bounds(self, rots, poss):
-        """Link-obstacle distance lower bounds, shape (n, n_links, n_obstacles), -inf: contact."""
+    def _lower_bounds(self, rots, poss, tight=False):
+        """
+        Link-obstacle distance lower bounds, shape (n, n_links, n_obstacles), -inf: contact.
+
+        The kernel refines a pair's bound (prism, then capsule against the solid) only while
+        it is below the margin: enough for a verdict. With ``tight`` every pair is refined:
+        the clearance values (branch and bound over FCL pairs) then need far fewer FCL calls,
+        since a vertical tool's prism bound against a box or cylinder is its distance.
+        """
         out = np.empty((rots.shape[1], len(self.capsules), len(self.obstacles)))
         lower_bounds(rots, poss, self._frames, self.offsets, self._halves, self._radii,
                      self._sections, self.centres, self.bounds, self.kinds, self.extents,
-                     self.margin, out)
+                     np.inf if tight else self.margin, out)
         return out
 
     def bound_segments(self, starts, ends, spacing=None):
@@ -150,6 +157,18 @@ class ValidityChecker:
         return check_segments(
             np.ascontiguousarray(starts, dtype=float), np.ascontiguousarray(ends, dtype=float),
             float(spacing or self.resolution), self._ik_params, WORKSPACE_BOX,
+            self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
+            self._revolute, self._frames, self.offsets, self._halves, self._radii,
+            self._sections, self.centres, self.bounds, self.kinds, self.extents)
+
+    def outermost_blocked(self, grid):
+        """
+        Index of the outermost point blocked by the bounds in each row of grid (D, S, O, 3).
+
+        -1 where none is; see ``_validity_kernel.outermost_blocked`` (the detour map).
+        """
+        return outermost_blocked(
+            np.ascontiguousarray(grid, dtype=float), self._ik_params, WORKSPACE_BOX,
             self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
             self._revolute, self._frames, self.offsets, self._halves, self._radii,
             self._sections, self.centres, self.bounds, self.kinds, self.extents)
@@ -173,7 +192,7 @@ class ValidityChecker:
         if not self.obstacles:
             return np.full(len(q), np.inf)
         rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss).reshape(len(q), -1)
+        bound = self._lower_bounds(rots, poss, tight=True).reshape(len(q), -1)
         return np.array([self._exact_clearance(bound[n], rots[:, n], poss[:, n])
                          for n in range(len(q))])
 
@@ -216,7 +235,7 @@ class ValidityChecker:
         if not self.obstacles:
             return np.inf
         rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss).reshape(-1)
+        bound = self._lower_bounds(rots, poss, tight=True).reshape(-1)
         per_sample = len(self.capsules) * len(self.obstacles)
         best = np.inf
         for flat in np.argsort(bound):

@@ -153,7 +153,7 @@ def segment_clearances(checker, nodes, joint=False, n=11):
     q = np.concatenate(parts, axis=1)                           # (m - 1, samples, 5)
     per_segment = q.shape[1]
     rots, poss = checker.frames(q.reshape(-1, 5))
-    bound = checker._lower_bounds(rots, poss).reshape(len(q), -1)
+    bound = checker._lower_bounds(rots, poss, tight=True).reshape(len(q), -1)
     pairs = len(checker.capsules) * len(checker.obstacles)
     out = []
     for k in range(len(q)):
