@@ -31,7 +31,9 @@ def test_bounds_never_exceed_the_fcl_distance(robot, rng):
             q[:, 3:] = rng.uniform(robot.joint_limits[0][3:], robot.joint_limits[1][3:],
                                    (150, 2))
         rots, poss = checker.frames(q)
-        bound = checker._lower_bounds(rots, poss)
+        # The verdicts' bounds (refined below the margin 0) and the clearances' (refined
+        # below an upper estimate of the clearance, group_clearances) on alternate trials.
+        bound = checker._lower_bounds(rots, poss, None if trial % 4 < 2 else 0.05)
         frames_rots, frames_poss = robot.joint_frames(q)
         for n, j, k in np.argwhere(bound < 0.03):
             exact = checker.collision.pair_distance(j, k, frames_rots[:, n], frames_poss[:, n])
@@ -91,6 +93,9 @@ def test_report_clearances_are_exact_minima(robot, rng):
         q = robot.inverse_kinematics(a + s * (b - a), check=False)
         expected.append(model.clearance(np.concatenate([q, q[0] + s * (q[-1] - q[0])])).min())
     np.testing.assert_allclose(segment_clearances(checker, nodes), expected, atol=1e-12)
+    q = robot.inverse_kinematics(nodes, check=False)
+    np.testing.assert_allclose(checker.clearance(q), model.clearance(q), atol=1e-12)
+    np.testing.assert_allclose(checker.min_clearance(q), model.clearance(q).min(), atol=1e-12)
 
 
 def test_detour_and_tighten_give_valid_shorter_paths(robot, rng):

@@ -13,7 +13,7 @@ the full check also covers the joint-space interpolation.
 
 :func:`tighten` then shortens a valid path (this detour, a stepping or an OMPL path) under
 the same rule: each interior vertex is pulled towards the chord of its neighbours as far as
-valid (the fraction of the way bisected), and optionally each corner cut (one vertex
+valid (the largest of ``PULLS`` of the way), and optionally each corner cut (one vertex
 replaced by two on its segments), all trial cuts of one vertex checked in one call. Every
 move keeps every segment valid, so the result is valid and no longer than the input.
 """
@@ -27,7 +27,7 @@ OFFSETS = np.array([0.0, 0.02, 0.04, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m, 
 INFLATE = ((1.1, 0.01), (1.5, 0.03))       # the needed offset times a, plus b (m): two tries
 TRIES = 6                                  # candidates fully checked per try
 COARSE = None                              # no refuting pre-pass (the full pass stops early)
-PULL_DEPTH = 4      # bisection steps of the pull (fraction of the way to the chord, to 1/16)
+PULLS = (0.5, 0.25, 0.125)     # fractions of the way to the neighbours' chord (not 1: see _pull)
 CUTS = (0.5, 0.3, 0.18, 0.1, 0.05)         # corner cuts, fractions of the adjacent segments
 
 
@@ -138,9 +138,9 @@ def _pull(checker, points, i, extra):
     """
     Move vertex i (in place) towards its neighbours' chord as far as valid; True if moved.
 
-    The fraction of the way is bisected (``PULL_DEPTH`` checks: 1/2, then 1/4 or 3/4, ...);
-    the largest valid fraction found is kept. The chord itself (fraction 1) is not tried:
-    after the shortcut or for a detour it is not valid.
+    The largest of ``PULLS`` that keeps both segments valid (checked in that order, one call).
+    The chord itself is not tried: for a detour it is the refuted straight segment, and after
+    the shortcut it is not valid either (else the vertex would be gone).
     """
     before, here, after = points[i - 1], points[i], points[i + 1]
     chord = after - before
@@ -148,15 +148,13 @@ def _pull(checker, points, i, extra):
     target = before + s * chord
     if np.linalg.norm(target - here) < 1e-4:
         return False
-    low, step, best = 0.0, 0.5, None
-    for _ in range(PULL_DEPTH):
-        trial = here + (low + step) * (target - here)
-        if _first_path(checker, np.array([[before, trial, after]]), extra) == 0:
-            low, best = low + step, trial
-        step /= 2
-    if best is None:
+    trials = here + np.array(PULLS)[:, None] * (target - here)
+    found = _first_path(checker, np.stack([np.repeat(before[None], len(trials), 0), trials,
+                                           np.repeat(after[None], len(trials), 0)], axis=1),
+                        extra)
+    if found < 0:
         return False
-    points[i] = best
+    points[i] = trials[found]
     return True
 
 

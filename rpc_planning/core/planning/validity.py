@@ -132,19 +132,17 @@ class ValidityChecker:
         link_frames(q, self._fixed_rot, self._fixed_pos, self._revolute, rots, poss)
         return rots, poss
 
-    def _lower_bounds(self, rots, poss, tight=False):
+    def _lower_bounds(self, rots, poss, margin=None):
         """
         Link-obstacle distance lower bounds, shape (n, n_links, n_obstacles), -inf: contact.
 
         The kernel refines a pair's bound (prism, then capsule against the solid) only while
-        it is below the margin: enough for a verdict. With ``tight`` every pair is refined:
-        the clearance values (branch and bound over FCL pairs) then need far fewer FCL calls,
-        since a vertical tool's prism bound against a box or cylinder is its distance.
+        it is below ``margin`` (the checker's by default): enough for a verdict.
         """
         out = np.empty((rots.shape[1], len(self.capsules), len(self.obstacles)))
         lower_bounds(rots, poss, self._frames, self.offsets, self._halves, self._radii,
                      self._sections, self.centres, self.bounds, self.kinds, self.extents,
-                     np.inf if tight else self.margin, out)
+                     self.margin if margin is None else float(margin), out)
         return out
 
     def bound_segments(self, starts, ends, spacing=None):
@@ -191,10 +189,57 @@ class ValidityChecker:
         q = np.atleast_2d(np.asarray(q, float))
         if not self.obstacles:
             return np.full(len(q), np.inf)
+        return self.group_clearances(q, len(q))
+
+    def group_clearances(self, q, groups):
+        """
+        Compute the exact smallest clearance (m) of each group of configurations.
+
+        Branch and bound over the sample-pairs of each group: FCL pairs by increasing
+        bound, until the next bound exceeds the smallest distance found. The bounds are
+        refined (prism, capsule against the solid) up to an upper estimate of the minima,
+        the FCL distance of each group's lowest pair, so that a vertical tool's pairs with
+        a box or a cylinder, whose prism bound is their distance, need no FCL call.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n, 5)
+            Configurations.
+        groups : int
+            Number of consecutive groups, of n / groups configurations each.
+
+        Returns
+        -------
+        ndarray, shape (groups,)
+            Negative = penetration depth.
+
+        """
         rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss, tight=True).reshape(len(q), -1)
-        return np.array([self._exact_clearance(bound[n], rots[:, n], poss[:, n])
-                         for n in range(len(q))])
+        per_sample = len(self.capsules) * len(self.obstacles)
+        size = len(q) // groups
+        bound = self._lower_bounds(rots, poss).reshape(groups, -1)
+        seeds = np.argmin(bound, axis=1)
+        best = np.empty(groups)
+        for g, flat in enumerate(seeds):
+            best[g] = self._pair_distance(g * size, int(flat), rots, poss, per_sample)
+        if best.max() > self.margin:
+            bound = self._lower_bounds(rots, poss, best.max()).reshape(groups, -1)
+        for g in range(groups):
+            for flat in np.argsort(bound[g]):
+                if bound[g, flat] >= best[g]:
+                    break
+                if flat != seeds[g]:
+                    best[g] = min(best[g], self._pair_distance(g * size, int(flat), rots,
+                                                               poss, per_sample))
+        return best
+
+    def _pair_distance(self, first, flat, rots, poss, per_sample):
+        """FCL distance of sample-pair ``flat`` of the group starting at sample ``first``."""
+        self.fcl_calls += 1
+        n, pair = divmod(flat, per_sample)
+        link, obstacle = divmod(pair, len(self.obstacles))
+        return self.collision.pair_distance(link, obstacle, rots[:, first + n],
+                                            poss[:, first + n])
 
     def _exact_clearance(self, bound, rots, poss, best=np.inf, stop_below=-np.inf):
         """
@@ -234,19 +279,7 @@ class ValidityChecker:
         q = np.atleast_2d(np.asarray(q, float))
         if not self.obstacles:
             return np.inf
-        rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss, tight=True).reshape(-1)
-        per_sample = len(self.capsules) * len(self.obstacles)
-        best = np.inf
-        for flat in np.argsort(bound):
-            if bound[flat] >= best:
-                break
-            self.fcl_calls += 1
-            n, pair = divmod(int(flat), per_sample)
-            link, obstacle = divmod(pair, len(self.obstacles))
-            best = min(best, self.collision.pair_distance(link, obstacle, rots[:, n],
-                                                          poss[:, n]))
-        return float(best)
+        return float(self.group_clearances(q, 1)[0])
 
     def segment_clearance(self, a, b, n=21):
         """

@@ -151,21 +151,4 @@ def segment_clearances(checker, nodes, joint=False, n=11):
         line = nodes[:-1, None] + s * (nodes[1:] - nodes[:-1])[:, None]
         parts.append(checker.ik(line.reshape(-1, 3)).reshape(len(nodes) - 1, n, 5))
     q = np.concatenate(parts, axis=1)                           # (m - 1, samples, 5)
-    per_segment = q.shape[1]
-    rots, poss = checker.frames(q.reshape(-1, 5))
-    bound = checker._lower_bounds(rots, poss, tight=True).reshape(len(q), -1)
-    pairs = len(checker.capsules) * len(checker.obstacles)
-    out = []
-    for k in range(len(q)):
-        best = np.inf
-        for flat in np.argsort(bound[k]):       # branch and bound over sample-pairs
-            if bound[k, flat] >= best:
-                break
-            sample, pair = divmod(int(flat), pairs)
-            link, obstacle = divmod(pair, len(checker.obstacles))
-            index = k * per_segment + sample
-            checker.fcl_calls += 1
-            best = min(best, checker.collision.pair_distance(link, obstacle, rots[:, index],
-                                                             poss[:, index]))
-        out.append(float(best))
-    return out
+    return [float(c) for c in checker.group_clearances(q.reshape(-1, 5), len(q))]
