@@ -336,17 +336,28 @@ def outermost_blocked(grid, ik, box, limits, levers, margin, fixed_rot, fixed_po
                       frames, offsets, halves, radii, sections, centres, bounds, kinds,
                       extents):
     """
-    Index of the outermost blocked point of each row of grid (D, S, O, 3), -1 if none.
+    Scan each row of grid (D, S, O, 3) inwards for its outermost blocked point.
 
     A tool-tip point is blocked when it is inside the box and its IK within the limits
-    (1e-9, as ``check_segments``) and one of its link bounds is below ``margin``. Each row
-    (the offsets of one direction and fraction, increasing) is scanned from its last point
-    inwards and stops at the first blocked one: the detour map (``path_detour``) needs only
-    that index. A point with bound b >= margin certifies the next ones of its row whose link
-    points move less than b - margin from it (``levers``, conservative advancement).
+    (1e-9, as ``check_segments``) and one of its link bounds is below ``margin``; it is out
+    of reach when it is outside the box or the limits. Each row (the offsets of one
+    direction and fraction, increasing) is scanned from its last point inwards and stops at
+    the first blocked one: the detour map (``path_detour``) needs only that index, and the
+    innermost point out of reach beyond it. A point with bound b >= margin certifies the
+    next ones of its row whose link points move less than b - margin from it (``levers``,
+    conservative advancement).
+
+    Returns
+    -------
+    last : (D, S) int64
+        Index of the outermost blocked point, -1 if none.
+    outer : (D, S) int64
+        Index of the innermost point out of reach beyond ``last``, O if none.
+
     """
     n_dir, n_frac, n_off = grid.shape[0], grid.shape[1], grid.shape[2]
     last = np.full((n_dir, n_frac), -1, np.int64)
+    outer = np.full((n_dir, n_frac), n_off, np.int64)
     rots = np.empty((5, 1, 3, 3))
     poss = np.empty((5, 1, 3))
     out = np.empty((1, frames.shape[0], centres.shape[0]))
@@ -360,13 +371,14 @@ def outermost_blocked(grid, ik, box, limits, levers, margin, fixed_rot, fixed_po
                 for c in range(3):
                     if grid[d, s, o, c] < box[0, c] - 1e-9 or grid[d, s, o, c] > box[1, c] + 1e-9:
                         reach = False
+                if reach:
+                    _ik(grid[d, s, o], ik, q[0])
+                    for c in range(5):
+                        if q[0, c] < limits[0, c] - 1e-9 or q[0, c] > limits[1, c] + 1e-9:
+                            reach = False
                 if not reach:
-                    continue
-                _ik(grid[d, s, o], ik, q[0])
-                for c in range(5):
-                    if q[0, c] < limits[0, c] - 1e-9 or q[0, c] > limits[1, c] + 1e-9:
-                        reach = False
-                if not reach:
+                    outer[d, s] = o
+                    certified_below = -1.0
                     continue
                 if certified_below > 0.0:
                     moved = 0.0
@@ -386,4 +398,4 @@ def outermost_blocked(grid, ik, box, limits, levers, margin, fixed_rot, fixed_po
                     break
                 certified_below = low - margin
                 last_q[:] = q[0]
-    return last
+    return last, outer

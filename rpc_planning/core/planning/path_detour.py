@@ -53,7 +53,11 @@ def via_candidates(checker, a, b):
     blocked one. A via point at fraction s_v and offset o puts the segment a -> v
     at offset o s / s_v at fraction s (and v -> b at o (1 - s) / (1 - s_v)), so it clears the
     map when o >= max over s of m(s) s_v / s (likewise beyond s_v). Those offsets, per
-    direction and s_v, give the candidates. The map sees the tool-tip lines only, not the
+    direction and s_v, give the candidates. Points out of reach (outside the box or the
+    joint limits) beyond the blocked ones bound the offset from above in the same way: u(s),
+    halfway to the first of them, gives o <= min over s of u(s) s_v / s; a candidate whose
+    interval is empty is dropped. (Near the box's top and the limits of d2 and d3 this
+    removes most failed candidates.) The map sees the tool-tip lines only, not the
     joint-space interpolation, so every candidate is still checked in full.
 
     Returns
@@ -64,7 +68,10 @@ def via_candidates(checker, a, b):
         The offsets (m) the map asks for.
     fractions : ndarray, shape (n,)
         The via fractions s_v. The via point is a + s_v (b - a) + offset x direction;
-        :func:`detour` inflates the offsets and sorts by path length.
+        :func:`detour` inflates the offsets (at most halfway to the limits) and sorts by
+        path length.
+    limits : ndarray, shape (n,)
+        The largest offsets (m) the points out of reach allow.
 
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -74,21 +81,27 @@ def via_candidates(checker, a, b):
     ring = np.cos(angle)[:, None] * up + np.sin(angle)[:, None] * side          # (D, 3)
     grid = (a + FRACTIONS[None, :, None, None] * (b - a) +
             OFFSETS[None, None, :, None] * ring[:, None, None])                 # (D, S, O, 3)
-    # m(s): the offset after the outermost blocked one (inf when that is the last).
-    last = checker.outermost_blocked(grid) if checker.obstacles else \
-        np.full(grid.shape[:2], -1)
+    # m(s): the offset after the outermost blocked one (inf when that is the last); u(s):
+    # halfway from the last reachable offset beyond it to the first one out of reach.
+    if checker.obstacles:
+        last, outer = checker.outermost_blocked(grid)
+    else:
+        last, outer = np.full(grid.shape[:2], -1), np.full(grid.shape[:2], len(OFFSETS))
     needed = np.where(last < len(OFFSETS) - 1, OFFSETS[np.minimum(last + 1,
                                                                   len(OFFSETS) - 1)], np.inf)
+    edges = np.append(0.5 * (OFFSETS[:-1] + OFFSETS[1:]), np.inf)
+    upper = np.where(outer > 0, edges[np.maximum(outer - 1, 0)], 0.0)
     s = FRACTIONS
     # ratio[v, j]: the offset at fraction j per unit offset at the via fraction v.
     ratio = np.where(s[None, :] <= s[:, None], s[None, :] / s[:, None],
                      (1 - s[None, :]) / (1 - s[:, None]))
     offset = np.max(needed[:, None, :] / ratio[None], axis=2)                 # (D, V)
+    limit = np.min(upper[:, None, :] / ratio[None], axis=2)
     dirs = np.broadcast_to(ring[:, None], offset.shape + (3,)).reshape(-1, 3)
     fractions = np.broadcast_to(s[None], offset.shape).reshape(-1)
-    offset = offset.reshape(-1)
-    keep = np.isfinite(offset)
-    return dirs[keep], offset[keep], fractions[keep]
+    offset, limit = offset.reshape(-1), limit.reshape(-1)
+    keep = np.isfinite(offset) & (offset < limit)
+    return dirs[keep], offset[keep], fractions[keep], limit[keep]
 
 
 def _first_path(checker, paths, extra):
@@ -120,9 +133,10 @@ def detour(checker, a, b, extra=None):
 
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
-    dirs, offsets, fractions = via_candidates(checker, a, b)
+    dirs, offsets, fractions, limits = via_candidates(checker, a, b)
     for scale, add in INFLATE:
-        vias = a + fractions[:, None] * (b - a) + (offsets * scale + add)[:, None] * dirs
+        inflated = np.minimum(offsets * scale + add, 0.5 * (offsets + limits))
+        vias = a + fractions[:, None] * (b - a) + inflated[:, None] * dirs
         vias = vias[checker.inside_box(vias)]
         length = np.linalg.norm(vias - a, axis=1) + np.linalg.norm(b - vias, axis=1)
         vias = vias[np.argsort(length, kind='stable')[:TRIES]]
