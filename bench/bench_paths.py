@@ -27,7 +27,13 @@ taken as OMPL gives it (``verify=False``): OMPL's simplifier treats pieces of a 
 motion as valid, which the joint-space part of this rule does not guarantee, so a few of its
 paths fail the dense check.
 
+Timing: each planner is called ``--repeat`` times per scene (3 by default), one after the
+other, and the least wall and CPU time count (on a machine shared with other jobs the
+scheduler adds delays that have nothing to do with either planner); the path of the first
+call is the one judged. For OMPL this picks its luckiest random run, in its favour.
+
 Run: PYTHONPATH=$PWD .venv/bin/python bench/bench_paths.py [--random 200] [--seed 2026]
+[--repeat 3]
 """
 import argparse
 import time
@@ -118,6 +124,17 @@ def random_scene(robot, rng):
             return entries, start, goal
 
 
+def _timed(call, repeat):
+    """Return call()'s first result and the least wall and CPU time (s) of ``repeat`` calls."""
+    first, wall, cpu = None, np.inf, np.inf
+    for k in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = call()
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+        first = result if k == 0 else first
+    return first, wall, cpu
+
+
 def summarise(label, rows, key):
     ok = np.array([r[key]['ok'] for r in rows])
     times = np.array([r[key]['time'] for r in rows])
@@ -132,6 +149,9 @@ def main():
     parser.add_argument('--random', type=int, default=200)
     parser.add_argument('--seed', type=int, default=2026)
     parser.add_argument('--budget', type=float, default=1.0)
+    parser.add_argument('--repeat', type=int, default=3,
+                        help='calls per planner and scene: the least time counts (a shared '
+                        'machine), the path of the first call is judged')
     parser.add_argument('--ompl-discrete', action='store_true',
                         help='also run OMPL with its own discrete motion check')
     args = parser.parse_args()
@@ -156,9 +176,7 @@ def main():
         row = {'name': name, 'n_obstacles': len(obstacles)}
         request = {'waypoints': {'cartesian': [start.tolist(), goal.tolist()]},
                        'obstacles': entries, 'options': {'path_only': True}}
-        t0, c0 = time.perf_counter(), time.process_time()
-        result = plan(request, robot)
-        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+        result, elapsed, cpu = _timed(lambda: plan(request, robot), args.repeat)
         points = np.asarray(result.path['points']) if result.ok else None
         ok = result.ok and dense_valid(robot, model, points)
         row['ours'] = {'ok': ok, 'time': elapsed, 'cpu': cpu,
@@ -172,11 +190,9 @@ def main():
         variants = [('ompl', 'checker')] + ([('ompl_discrete', 'discrete')]
                                             if args.ompl_discrete else [])
         for key, motion in variants:
-            t0, c0 = time.perf_counter(), time.process_time()
-            checker = ValidityChecker(robot, obstacles, model)
-            pts = ompl_path(checker, start, goal, args.budget, seed=0, smooth_first=False,
-                            motion=motion, verify=False)
-            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+            pts, elapsed, cpu = _timed(lambda: ompl_path(
+                ValidityChecker(robot, obstacles, model), start, goal, args.budget, seed=0,
+                smooth_first=False, motion=motion, verify=False), args.repeat)
             ok = pts is not None and dense_valid(robot, model, pts)
             row[key] = {'ok': ok, 'time': elapsed, 'cpu': cpu,
                             'length': path_length(pts) if ok else np.nan}
