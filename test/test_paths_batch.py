@@ -11,8 +11,8 @@ import numpy as np
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.path_detour import detour, tighten
 from rpc_planning.core.planning.validity import WORKSPACE_BOX, ValidityChecker
-from rpc_planning.core.planning.validity_batch import first_valid_group, segment_clearances, \
-    segments_valid
+from rpc_planning.core.planning.validity_batch import first_valid_group, path_clearances, \
+    segment_clearances, segments_valid
 from test_paths import dense_check, random_obstacles
 
 CENTRES = [np.array([0.0, 0.35, 0.45]), np.array([0.2, 0.3, 0.35]),
@@ -94,6 +94,9 @@ def test_report_clearances_are_exact_minima(robot, rng):
         expected.append(model.clearance(np.concatenate([q, q[0] + s * (q[-1] - q[0])])).min())
     np.testing.assert_allclose(segment_clearances(checker, nodes), expected, atol=1e-12)
     q = robot.inverse_kinematics(nodes, check=False)
+    points, segments = path_clearances(checker, nodes)        # the report's, in one call
+    np.testing.assert_allclose(points, model.clearance(q), atol=1e-12)
+    np.testing.assert_allclose(segments, expected, atol=1e-12)
     np.testing.assert_allclose(checker.clearance(q), model.clearance(q), atol=1e-12)
     np.testing.assert_allclose(checker.min_clearance(q), model.clearance(q).min(), atol=1e-12)
 

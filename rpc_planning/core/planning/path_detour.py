@@ -152,7 +152,7 @@ def _pull(checker, points, i, extra):
     """
     Move vertex i (in place) towards its neighbours' chord as far as valid; True if moved.
 
-    The largest of ``PULLS`` that keeps both segments valid (checked in that order, one call).
+    The largest of ``PULLS`` that keeps both segments valid, found by bisection.
     The chord itself is not tried: for a detour it is the refuted straight segment, and after
     the shortcut it is not valid either (else the vertex would be gone).
     """
@@ -162,13 +162,19 @@ def _pull(checker, points, i, extra):
     target = before + s * chord
     if np.linalg.norm(target - here) < 1e-4:
         return False
-    trials = here + np.array(PULLS)[:, None] * (target - here)
-    found = _first_path(checker, np.stack([np.repeat(before[None], len(trials), 0), trials,
-                                           np.repeat(after[None], len(trials), 0)], axis=1),
-                        extra)
-    if found < 0:
+    # Bisection over PULLS (decreasing): 2 checks for 3 fractions, as the sequential search
+    # where validity shrinks with the pull.
+    lo, hi, best = 0, len(PULLS) - 1, None
+    while lo <= hi:
+        mid = (lo + hi) // 2
+        trial = here + PULLS[mid] * (target - here)
+        if _first_path(checker, np.array([[before, trial, after]]), extra) == 0:
+            best, hi = trial, mid - 1
+        else:
+            lo = mid + 1
+    if best is None:
         return False
-    points[i] = trials[found]
+    points[i] = best
     return True
 
 

@@ -28,7 +28,7 @@ from rpc_planning.core.planning.path_detour import detour, tighten
 from rpc_planning.core.planning.path_fallback import FALLBACK_BUDGET_S, FALLBACK_PLANNER, \
     LegResult, ompl_path, ompl_simplify, plan_joint_leg, shortcut
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.validity_batch import segment_clearances
+from rpc_planning.core.planning.validity_batch import path_clearances
 from rpc_planning.core.planning.waypoint_verdicts import check_waypoints  # noqa: F401
 
 MAX_STEPS = 60          # as path.MAX_STEPS: steps of the stepping search per leg
@@ -356,10 +356,11 @@ def plan_waypoint_path(robot, checker, waypoints, q_way, obstacles, options,
         points = nodes
         q_path = robot.inverse_kinematics(points, tool_angles=checker.tool_angles)
         q_path[0] = q_way[0]
+    clearance_points, clearance_segments = path_clearances(checker, nodes, joint, q_nodes=q_path)
     path = {'points': points.tolist(), 'joint': q_path.tolist(),
                 'method': max(methods, key=METHOD_RANK.index), 'leg_methods': methods,
                 'timing': timing, 'steps': steps, 'stepping_points': raw, 'algorithm': 'grid',
                 'evaluations': evaluations, 'backtracks': backtracks,
-                'clearance_points_m': [float(c) for c in checker.clearance(q_path)],
-                'clearance_segments_m': segment_clearances(checker, nodes, joint)}
+                'clearance_points_m': clearance_points,
+                'clearance_segments_m': clearance_segments}
     return path, q_path, None

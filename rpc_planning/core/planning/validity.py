@@ -205,31 +205,35 @@ class ValidityChecker:
         ----------
         q : ndarray, shape (n, 5)
             Configurations.
-        groups : int
-            Number of consecutive groups, of n / groups configurations each.
+        groups : int or sequence of int
+            Number of consecutive groups of n / groups configurations each, or the sizes
+            of the consecutive groups (summing to n).
 
         Returns
         -------
-        ndarray, shape (groups,)
+        ndarray, shape (number of groups,)
             Negative = penetration depth.
 
         """
         rots, poss = self.frames(q)
         per_sample = len(self.capsules) * len(self.obstacles)
-        size = len(q) // groups
-        bound = self._lower_bounds(rots, poss).reshape(groups, -1)
-        seeds = np.argmin(bound, axis=1)
-        best = np.empty(groups)
-        for g, flat in enumerate(seeds):
-            best[g] = self._pair_distance(g * size, int(flat), rots, poss, per_sample)
+        sizes = np.full(groups, len(q) // groups) if np.isscalar(groups) else \
+            np.asarray(groups, int)
+        firsts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        bound = self._lower_bounds(rots, poss).reshape(-1)
+        spans = [slice(f * per_sample, (f + n) * per_sample) for f, n in zip(firsts, sizes)]
+        seeds = [int(np.argmin(bound[span])) for span in spans]
+        best = np.array([self._pair_distance(f, flat, rots, poss, per_sample)
+                         for f, flat in zip(firsts, seeds)])
         if best.max() > self.margin:
-            bound = self._lower_bounds(rots, poss, best.max()).reshape(groups, -1)
-        for g in range(groups):
-            for flat in np.argsort(bound[g]):
-                if bound[g, flat] >= best[g]:
+            bound = self._lower_bounds(rots, poss, best.max()).reshape(-1)
+        for g, span in enumerate(spans):
+            group = bound[span]
+            for flat in np.argsort(group):
+                if group[flat] >= best[g]:
                     break
                 if flat != seeds[g]:
-                    best[g] = min(best[g], self._pair_distance(g * size, int(flat), rots,
+                    best[g] = min(best[g], self._pair_distance(firsts[g], int(flat), rots,
                                                                poss, per_sample))
         return best
 

@@ -141,14 +141,35 @@ def segment_clearances(checker, nodes, joint=False, n=11):
     list of float, m - 1 values; +inf without obstacles.
 
     """
+    return path_clearances(checker, nodes, joint, n)[1]
+
+
+def path_clearances(checker, nodes, joint=False, n=11, q_nodes=None):
+    """
+    Exact clearances (m) of a path's vertices and segments, in one branch and bound.
+
+    As ``checker.clearance`` of the vertices' configurations (``q_nodes``, their IK by
+    default) and :func:`segment_clearances` (same arguments).
+
+    Returns
+    -------
+    (list of float, m values; list of float, m - 1 values), +inf without obstacles.
+
+    """
     nodes = np.asarray(nodes, float)
-    if not checker.obstacles or len(nodes) < 2:
-        return [np.inf] * (len(nodes) - 1)
+    q_nodes = (nodes if joint else checker.ik(nodes)) if q_nodes is None else \
+        np.asarray(q_nodes, float)
+    if not checker.obstacles:
+        return [np.inf] * len(nodes), [np.inf] * (len(nodes) - 1)
+    if len(nodes) < 2:
+        return [float(c) for c in checker.clearance(q_nodes)], []
     s = np.linspace(0.0, 1.0, n)[None, :, None]
-    q_nodes = nodes if joint else checker.ik(nodes)
-    parts = [q_nodes[:-1, None] + s * (q_nodes[1:] - q_nodes[:-1])[:, None]]
+    line_q = nodes if joint else checker.ik(nodes)
+    parts = [line_q[:-1, None] + s * (line_q[1:] - line_q[:-1])[:, None]]
     if not joint:
         line = nodes[:-1, None] + s * (nodes[1:] - nodes[:-1])[:, None]
         parts.append(checker.ik(line.reshape(-1, 3)).reshape(len(nodes) - 1, n, 5))
     q = np.concatenate(parts, axis=1)                           # (m - 1, samples, 5)
-    return [float(c) for c in checker.group_clearances(q.reshape(-1, 5), len(q))]
+    sizes = [1] * len(nodes) + [q.shape[1]] * len(q)
+    values = checker.group_clearances(np.concatenate([q_nodes, q.reshape(-1, 5)]), sizes)
+    return [float(c) for c in values[:len(nodes)]], [float(c) for c in values[len(nodes):]]
