@@ -234,14 +234,22 @@ def test_touching_is_not_a_collision(robot):
 
 # --- completeness ----------------------------------------------------------------------------
 
-def test_blocked_stepping_is_solved_by_the_fallback(robot):
+def test_blocked_stepping_is_solved_by_the_fallback(robot, monkeypatch):
     obstacles = [obstacle_from_dict(e) for e in BLOCKED['obstacles']]
     start, goal = np.array(BLOCKED['start']), np.array(BLOCKED['goal'])
     thesis = plan_path(robot, start, goal, obstacles)
     assert thesis.status.name == 'PLANNING_FAILED' and 'no feasible point' in thesis.message
     checker = ValidityChecker(robot, obstacles)
     assert not checker.segment_valid(start, goal)
-    assert detour(checker, start, goal) is None
+    assert detour(checker, start, goal, depth=1) is None       # no single via point either
+    # Two via points do it (path_detour.detour's second level).
+    result = plan(request([start, goal], BLOCKED['obstacles']), robot)
+    assert result.ok and result.path['method'] == 'detour', result.message
+    assert len(result.path['stepping_points'][0]) == 4
+    assert dense_check(robot, obstacles, result.path['points']) >= 0
+    # Without the detour search the complete fallback, OMPL, solves it.
+    from rpc_planning.core.planning import path_search
+    monkeypatch.setattr(path_search, 'detour', lambda *args, **kwargs: None)
     result = plan(request([start, goal], BLOCKED['obstacles']), robot)
     assert result.ok, result.message
     assert result.path['method'] == 'ompl:RRTConnect'

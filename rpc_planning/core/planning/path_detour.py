@@ -26,6 +26,8 @@ FRACTIONS = np.arange(1, 8) / 8            # along it
 OFFSETS = np.array([0.0, 0.02, 0.04, 0.07, 0.1, 0.14, 0.19, 0.25, 0.32])   # m, across it
 INFLATE = ((1.1, 0.01), (1.5, 0.03))       # the needed offset times a, plus b (m): two tries
 TRIES = 6                                  # candidates fully checked per try
+NESTED = 3                                 # first vias a second one is searched from
+LONGEST = 1.5                              # longest two-via detour, times the straight line
 COARSE = None                              # no refuting pre-pass (the full pass stops early)
 PULLS = (0.5, 0.25, 0.125)     # fractions of the way to the neighbours' chord (not 1: see _pull)
 CUTS = (0.5, 0.3, 0.18, 0.1, 0.05)         # corner cuts, fractions of the adjacent segments
@@ -113,9 +115,16 @@ def _first_path(checker, paths, extra):
                              paths[:, 1:].reshape(-1, 3), size, accept, COARSE)
 
 
-def detour(checker, a, b, extra=None):
+def detour(checker, a, b, extra=None, depth=2):
     """
-    Find a short valid one-via path a -> v -> b (:func:`via_candidates`).
+    Find a short valid path a -> v -> b through one via point, else through two.
+
+    One via: :func:`via_candidates`, the shortest first. Two vias (``depth`` 2): for the
+    first ``NESTED`` candidates of the last try one of whose segments is valid, a one-via
+    detour of the other segment (for a goal behind two obstacles, where a single via
+    point sees neither end past both); the shortest of them, if it is shorter than
+    ``LONGEST`` times the straight segment (a longer one goes round the obstacles, and the
+    stepping or OMPL do better).
 
     Parameters
     ----------
@@ -126,14 +135,17 @@ def detour(checker, a, b, extra=None):
     extra : callable, optional
         (p, q) -> bool, a further test every segment must pass (the trajectory stage's
         joint-space ranges in full plans).
+    depth : int
+        1: one via point only.
 
     Returns
     -------
-    ndarray, shape (3, 3) or None
+    ndarray, shape (3, 3) or (4, 3), or None
 
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     dirs, offsets, fractions, limits = via_candidates(checker, a, b)
+    vias = np.empty((0, 3))
     for scale, add in INFLATE:
         inflated = np.minimum(offsets * scale + add, 0.5 * (offsets + limits))
         vias = a + fractions[:, None] * (b - a) + inflated[:, None] * dirs
@@ -145,7 +157,32 @@ def detour(checker, a, b, extra=None):
         found = _first_path(checker, paths, extra) if len(paths) else -1
         if found >= 0:
             return paths[found]
-    return None
+    if depth < 2:
+        return None
+
+    def valid(p, q):
+        return checker.segment_valid(p, q) and (extra is None or extra(p, q))
+
+    nested, best, shortest = 0, None, LONGEST * np.linalg.norm(b - a)
+    for via in vias:
+        if nested == NESTED:
+            break
+        path = None
+        if valid(a, via):
+            nested += 1
+            rest = detour(checker, via, b, extra, depth - 1)
+            path = None if rest is None else np.vstack([a[None], rest])
+        elif valid(via, b):
+            nested += 1
+            front = detour(checker, a, via, extra, depth - 1)
+            path = None if front is None else np.vstack([front, b[None]])
+        if path is not None and _length(path) < shortest:
+            best, shortest = path, _length(path)
+    return best
+
+
+def _length(path):
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
 def _pull(checker, points, i, extra):

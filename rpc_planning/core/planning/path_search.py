@@ -266,7 +266,10 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
                              backtracks=backtracks)
     t0 = time.perf_counter()
     if method == 'detour':
-        points = raw        # one via point: its shortcut, the straight segment, is not valid
+        # One via point: its shortcut, the straight segment, is not valid; two: one may go.
+        points = raw if len(raw) == 3 else shortcut(raw, checker.segment_valid if compatible
+                                                    is None else lambda a, b: checker.
+                                                    segment_valid(a, b) and compatible(a, b))
     elif method.startswith('ompl'):
         points = shortcut(raw, checker.segment_valid)
     else:
