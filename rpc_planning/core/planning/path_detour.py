@@ -33,6 +33,16 @@ PULLS = (0.5, 0.25, 0.125)     # fractions of the way to the neighbours' chord (
 CUTS = (0.5, 0.3, 0.18, 0.1, 0.05)         # corner cuts, fractions of the adjacent segments
 
 
+_ANGLE = np.arange(DIRECTIONS) * 2 * np.pi / DIRECTIONS
+_COS, _SIN = np.cos(_ANGLE)[:, None], np.sin(_ANGLE)[:, None]
+# _RATIO[v, j]: the offset at fraction j per unit offset at the via fraction v.
+_S = FRACTIONS
+_RATIO = np.where(_S[None, :] <= _S[:, None], _S[None, :] / _S[:, None],
+                  (1 - _S[None, :]) / (1 - _S[:, None]))
+_NEEDED = np.append(OFFSETS, np.inf)        # by the outermost blocked index + 1
+_UPPER = np.concatenate([[0.0], 0.5 * (OFFSETS[:-1] + OFFSETS[1:]), [np.inf]])  # by outer
+
+
 def _across(direction):
     """Two unit vectors across ``direction`` (3,): the vertical's part first, then the side."""
     up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
@@ -79,9 +89,8 @@ def via_candidates(checker, a, b):
     a, b = np.asarray(a, float), np.asarray(b, float)
     direction = (b - a) / np.linalg.norm(b - a)
     up, side = _across(direction)
-    angle = np.arange(DIRECTIONS) * 2 * np.pi / DIRECTIONS
-    ring = np.cos(angle)[:, None] * up + np.sin(angle)[:, None] * side          # (D, 3)
-    grid = (a + FRACTIONS[None, :, None, None] * (b - a) +
+    ring = _COS * up + _SIN * side                                             # (D, 3)
+    grid = ((a + FRACTIONS[:, None] * (b - a))[None, :, None] +
             OFFSETS[None, None, :, None] * ring[:, None, None])                 # (D, S, O, 3)
     # m(s): the offset after the outermost blocked one (inf when that is the last); u(s):
     # halfway from the last reachable offset beyond it to the first one out of reach.
@@ -89,21 +98,12 @@ def via_candidates(checker, a, b):
         last, outer = checker.outermost_blocked(grid)
     else:
         last, outer = np.full(grid.shape[:2], -1), np.full(grid.shape[:2], len(OFFSETS))
-    needed = np.where(last < len(OFFSETS) - 1, OFFSETS[np.minimum(last + 1,
-                                                                  len(OFFSETS) - 1)], np.inf)
-    edges = np.append(0.5 * (OFFSETS[:-1] + OFFSETS[1:]), np.inf)
-    upper = np.where(outer > 0, edges[np.maximum(outer - 1, 0)], 0.0)
-    s = FRACTIONS
-    # ratio[v, j]: the offset at fraction j per unit offset at the via fraction v.
-    ratio = np.where(s[None, :] <= s[:, None], s[None, :] / s[:, None],
-                     (1 - s[None, :]) / (1 - s[:, None]))
-    offset = np.max(needed[:, None, :] / ratio[None], axis=2)                 # (D, V)
-    limit = np.min(upper[:, None, :] / ratio[None], axis=2)
-    dirs = np.broadcast_to(ring[:, None], offset.shape + (3,)).reshape(-1, 3)
-    fractions = np.broadcast_to(s[None], offset.shape).reshape(-1)
-    offset, limit = offset.reshape(-1), limit.reshape(-1)
+    needed, upper = _NEEDED[last + 1], _UPPER[outer]                            # (D, S)
+    offset = np.max(needed[:, None, :] / _RATIO[None], axis=2).reshape(-1)     # (D V,)
+    limit = np.min(upper[:, None, :] / _RATIO[None], axis=2).reshape(-1)
     keep = np.isfinite(offset) & (offset < limit)
-    return dirs[keep], offset[keep], fractions[keep], limit[keep]
+    return (np.repeat(ring, len(FRACTIONS), axis=0)[keep], offset[keep],
+            np.tile(FRACTIONS, DIRECTIONS)[keep], limit[keep])
 
 
 def _first_path(checker, paths, extra):

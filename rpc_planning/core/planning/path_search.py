@@ -357,7 +357,7 @@ def plan_waypoint_path(robot, checker, waypoints, q_way, obstacles, options,
         q_path, points = nodes, robot.tool_position(nodes)
     else:
         points = nodes
-        q_path = robot.inverse_kinematics(points, tool_angles=checker.tool_angles)
+        q_path = checker.ik(points)     # valid points: RpcRobot.inverse_kinematics' checks pass
         q_path[0] = q_way[0]
     clearance_points, clearance_segments = path_clearances(checker, nodes, joint, q_nodes=q_path)
     path = {'points': points.tolist(), 'joint': q_path.tolist(),
