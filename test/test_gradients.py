@@ -292,6 +292,15 @@ def test_pruned_clearance_is_exact(robot):
     assert model.min_clearance(q) == brute.min()
     assert model.min_clearance(q[brute > 0], threshold=0.0) == 0.0
     assert model.min_clearance(q, threshold=0.0) < 0.0
+    # With a band: exact within it of the minimum (so the minimum and its argument), a lower
+    # bound at or above minimum + band elsewhere.
+    for band in (0.0, 0.01, 0.05):
+        banded = model.clearance(q, band=band)
+        near = brute <= brute.min() + band
+        np.testing.assert_array_equal(banded[near], brute[near])
+        assert np.all(banded[~near] <= brute[~near])
+        assert np.all(banded[~near] >= brute.min() + band)
+        assert np.argmin(banded) == np.argmin(brute)
 
 
 def test_warm_up_runs_every_stage(robot):

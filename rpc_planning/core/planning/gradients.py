@@ -30,6 +30,9 @@ from rpc_planning.core.planning.optim.base import Cancelled, Result, StopReason
 STEP = 1e-7
 #: SLSQP iteration limit per start and the number of starts.
 MAXITER = 60
+#: SLSQP's relative objective tolerance from a warm start: 1e-6 of the objective, far
+#: inside the 1 % objective bound of issue 15, and a few iterations instead of tens.
+WARM_FTOL = 1e-6
 STARTS = 3
 #: The solution is re-checked on FINE x (n_samples - 1) + 1 samples and must keep SLACK there
 #: (relative margin); where a sampled family (torque, collision) does not, its constraint is
@@ -228,9 +231,12 @@ def _starts(derivatives, lower, upper, rng, n_ray=24, n_random=128):
     return points[order[:STARTS]]
 
 
-def _slsqp(derivatives, x0, maxiter):
+def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
     """
     One SLSQP run from x0; returns (x, f, violation, iterations).
+
+    ``ftol`` is SLSQP's tolerance on the objective scaled by its value at x0 (a relative
+    change): :data:`WARM_FTOL` for a warm start, which begins near its optimum.
 
     Values and Jacobians are cached per point: a line-search point costs one candidate, a
     Jacobian n + 1 in one batch (the base point included).
@@ -266,7 +272,7 @@ def _slsqp(derivatives, x0, maxiter):
         method='SLSQP', bounds=list(zip(derivatives.lower, derivatives.upper)),
         constraints=[{'type': 'ineq', 'fun': lambda x: -value(x)[1],
                       'jac': lambda x: -jacobian(x)[1]}],
-        options={'maxiter': maxiter, 'ftol': 1e-10})
+        options={'maxiter': maxiter, 'ftol': ftol})
     x = clipped(result.x)
     f, g = value(x)
     v = float(np.clip(g, 0.0, None).sum())
@@ -305,7 +311,8 @@ def minimize(problem, bounds, rng, settings):
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
             raise Cancelled()
-        x, f, v, nit = _slsqp(derivatives, x0, maxiter)
+        x, f, v, nit = _slsqp(derivatives, x0, maxiter,
+                              WARM_FTOL if warm is not None else 1e-10)
         iterations += nit
         f0, g0 = derivatives.margins(x0[None])
         v0 = float(np.clip(g0[0], 0.0, None).sum())
@@ -314,8 +321,13 @@ def minimize(problem, bounds, rng, settings):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
         if warm is not None:
-            # One cold start as well: the warm start may sit in another island of the
-            # Stribeck rule than the best (and may not lead to a feasible point at all).
+            if best[2] <= 0:
+                # A replan's warm start sits next to its optimum (the old intervals, the
+                # obstacles moved a little): a feasible end is the answer; the cold
+                # multi-start would double a replan's time for a ratio of ~1.0 (issue 15).
+                break
+            # Infeasible from the warm start: it may sit in another island of the Stribeck
+            # rule than a feasible point, so one cold start as well.
             warm = None
             starts = _starts(derivatives, lower, upper, rng)[:1]
             x, f, v, nit = _slsqp(derivatives, starts[0], maxiter)

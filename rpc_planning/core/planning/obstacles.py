@@ -212,7 +212,7 @@ class CollisionModel:
         self._obstacle_kinds = np.array([{'sphere': BALL, 'cylinder': CYLINDER}.get(o.kind, BOX)
                                          for o in self.obstacles], dtype=np.int64)
 
-    def clearance(self, q):
+    def clearance(self, q, band=None):
         """
         Signed distance between the robot and the nearest obstacle.
 
@@ -225,6 +225,13 @@ class CollisionModel:
         ----------
         q : array_like, shape (..., 5)
             Joint configurations.
+        band : float, optional
+            Only the samples whose lower bound is within ``band`` of the batch minimum are
+            computed exactly; every other sample gets its lower bound, which is then at or
+            above ``minimum + band``. The minimum, its argument and every sample within
+            ``band`` of it stay exact (what the final check needs: its minimum, and the local
+            minima near it to refine), for a few FCL calls instead of one per sample.
+            None: every sample exact.
 
         Returns
         -------
@@ -239,9 +246,14 @@ class CollisionModel:
         if not self.obstacle_objects or not flat.shape[0]:
             return out.reshape(q.shape[:-1])
         bounds, centres, rots = self._pair_bounds(flat)
+        rows = range(flat.shape[0])
+        if band is not None:
+            out = bounds.min(axis=1)
+            level = self._batch_minimum(bounds, centres, rots) + float(band)
+            rows = np.flatnonzero(out < level)
         n_obs = len(self.obstacles)
-        for n in range(flat.shape[0]):
-            if n % 32 == 0:
+        for count, n in enumerate(rows):
+            if count % 32 == 0:
                 budget.check('the collision checks')
             best = np.inf
             for pair in np.argsort(bounds[n]):
@@ -267,7 +279,10 @@ class CollisionModel:
         flat = np.asarray(q, float).reshape(-1, 5)
         if not self.obstacle_objects or not flat.shape[0]:
             return np.inf
-        bounds, centres, rots = self._pair_bounds(flat)
+        return self._batch_minimum(*self._pair_bounds(flat), threshold=threshold)
+
+    def _batch_minimum(self, bounds, centres, rots, threshold=None):
+        """Return the pruned batch minimum of :meth:`min_clearance` from :meth:`_pair_bounds`."""
         n_obs = len(self.obstacles)
         best = np.inf if threshold is None else float(threshold)
         order = np.argsort(bounds, axis=None)

@@ -271,7 +271,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     extra = np.concatenate((_refine_times(t_check, active), t_acc))
     clearance, t_near, near = None, np.empty(0), None
     if collision is not None:
-        clearance = collision.clearance(check[0])
+        clearance = collision.clearance(check[0], band=ACTIVE_CLEARANCE)
         near = _local_peaks(-clearance, -(clearance.min() + ACTIVE_CLEARANCE))
         t_near = _refine_times(t_check, near)
     # t_all = the check samples, then the torque refinement and acceleration extrema, then
@@ -286,7 +286,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     clear_all = None
     if collision is not None:
         clear_all = np.concatenate((clearance, np.full(extra.size, np.inf),
-                                    collision.clearance(q[n_check + extra.size:])))[None]
+                                    collision.clearance(q[n_check + extra.size:], band=0.0)))[None]
     samples = TrajectorySamples(spline, t_all, states, tau[None], gravity=gravity[None],
                                 clearance=clear_all)
     samples._extrema = probe._extrema
@@ -344,7 +344,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         min_clearance = float(np.min(clear_all))
         if seg_c.size:
             q_c = jtc_evaluate(coeffs[:, seg_c], dt[seg_c], t[seg_c], x[seg_c], 0)
-            c_j = collision.clearance(q_c)
+            c_j = collision.clearance(q_c, band=0.0)
             jtc_ev['collision'] = float(-c_j.min())
             if -c_j.min() > spline_ev['collision']:
                 s, i = np.unravel_index(np.argmin(c_j), c_j.shape)
