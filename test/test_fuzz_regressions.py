@@ -25,13 +25,6 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 from fuzz_oracle import check_published  # noqa: E402
 
 FIRST = {'start': 'first_waypoint'}
-#: These fail until issue #17 (the traj2 branch) lands: one sampling grid for the published
-#: points and the final check, which also checks what JTC interpolates between them. Strict:
-#: once they pass, the mark must go.
-NEEDS_GRID = pytest.mark.xfail(strict=True, reason='issue #17: the final check on the '
-                               'published points and between them (traj2)')
-
-
 def planned(name, robot, **options):
     request = load_scenario(name)
     request['options'] = dict(FIRST, **options)
@@ -58,7 +51,6 @@ def test_times_strictly_increase_to_the_end_whatever_sample_period(robot, sample
     assert check_published(msg, robot, obstacles) == []
 
 
-@NEEDS_GRID
 def test_coarse_sample_period_never_penetrates_between_points(robot):
     """
     sample_period 1.0 published 3 points whose interpolation went 1.5-4.4 cm into the obstacle.
@@ -122,7 +114,6 @@ def limit_requests(robot, n=12, seed=3):
     return requests
 
 
-@NEEDS_GRID
 def test_ok_plans_at_the_joint_limits_are_executable(robot):
     checked = 0
     for request in limit_requests(robot):

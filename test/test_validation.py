@@ -166,10 +166,17 @@ def zigzag(n=64, radius=0.012):
 
 def test_budget_holds_in_the_path_stage(robot, monkeypatch):
     """The 64-waypoint zigzag at R = 0.012 with a 5 s budget ran for 18-46 s."""
-    monkeypatch.setattr(budget, 'clock', SteppingClock(0.01))   # 500 readings = 5 s
+    # 50 readings = 5 s: the compiled path stage reads the clock a few dozen times.
+    monkeypatch.setattr(budget, 'clock', SteppingClock(0.1))
     result = plan(zigzag(), robot)
     assert result.status is Status.TIMED_OUT
     assert 'planning_time_budget of 5 s spent in the path stage' in result.message
+    # 500 readings: the path stage completes and the budget ends inside one SLSQP run of the
+    # trajectory stage (its 63 intervals took 10 s per run, and SLSQP did not read the clock).
+    monkeypatch.setattr(budget, 'clock', SteppingClock(0.01))
+    result = plan(zigzag(), robot)
+    assert result.status is Status.TIMED_OUT
+    assert 'planning_time_budget of 5 s spent in the trajectory stage' in result.message
 
 
 def test_path_point_cap(robot, monkeypatch):

@@ -23,6 +23,7 @@ optimiser contract of ``optim.base``.
 import numpy as np
 from scipy.optimize import minimize as scipy_minimize
 
+from rpc_planning.core.planning import budget
 from rpc_planning.core.planning.evaluator import CONSTRAINT_FAMILIES
 from rpc_planning.core.planning.optim.base import Cancelled, Result, StopReason
 
@@ -247,6 +248,7 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
         return np.clip(x, derivatives.lower, derivatives.upper)
 
     def value(x):
+        budget.check('the trajectory stage')   # one SLSQP run can take seconds (64 waypoints)
         key = x.tobytes()
         if key not in values:
             if len(values) > 64:
@@ -256,6 +258,7 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
         return values[key]
 
     def jacobian(x):
+        budget.check('the trajectory stage')
         key = x.tobytes()
         if key not in jacobians:
             if len(jacobians) > 64:
