@@ -25,6 +25,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 from fuzz_oracle import check_published  # noqa: E402
 
 FIRST = {'start': 'first_waypoint'}
+
+
 def planned(name, robot, **options):
     request = load_scenario(name)
     request['options'] = dict(FIRST, **options)
