@@ -283,6 +283,9 @@ def test_pruned_clearance_is_exact(robot):
     model = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in enumerate(entries)])
     lower, upper = robot.joint_limits
     q = lower + np.random.default_rng(5).random((300, 5)) * (upper - lower)
+    # The compiled frames are the robot's (the bounds' input; brute below uses them too).
+    for compiled, reference in zip(model._joint_frames(q), robot.joint_frames(q)):
+        np.testing.assert_allclose(compiled, reference[:5], atol=1e-12)
     _, centres, rots = model._pair_bounds(q)
     brute = np.array([min(model._distance(link, k, rots[link, n], centres[link, n])
                           for link in range(len(model.links))

@@ -307,7 +307,7 @@ class CollisionModel:
         cylinder) or a sphere (half-length 0), each obstacle is its exact solid;
         ``_collision_kernel.pair_bounds`` documents why the bound holds.
         """
-        rots, poss = self.robot.joint_frames(flat)
+        rots, poss = self._joint_frames(flat)
         centres, link_rots = [], []
         for i, _, offset in self.links:
             rot = rots[i]
@@ -319,6 +319,26 @@ class CollisionModel:
                     self._half_lengths, self._link_radii, self._obstacle_centres,
                     self._obstacle_halves, self._obstacle_kinds, bounds)
         return bounds, centres, link_rots
+
+    def _joint_frames(self, flat):
+        """
+        Joint frames J_1 .. J_5 of flat (n, 5), as ``RpcRobot.joint_frames`` (its first five).
+
+        By the validity checker's Numba kernel: the NumPy version spends most of the final
+        check's clearance time in small-array overhead (issue 15).
+        """
+        from rpc_planning.core.model.kinematics import REVOLUTE
+        from rpc_planning.core.planning._validity_kernel import link_frames
+        if not hasattr(self, '_frame_tables'):
+            # F_0 = identity, then the robot's fixed transforms F_1 .. F_4.
+            fixed = [(np.eye(3), np.zeros(3))] + list(self.robot.fixed_transforms[:4])
+            self._frame_tables = (np.array([f[0] for f in fixed], dtype=float),
+                                  np.array([f[1] for f in fixed], dtype=float),
+                                  np.asarray(REVOLUTE, dtype=bool))
+        flat = np.ascontiguousarray(flat, dtype=float)
+        rots, poss = np.empty((5, len(flat), 3, 3)), np.empty((5, len(flat), 3))
+        link_frames(flat, *self._frame_tables, rots, poss)
+        return rots, poss
 
     def pair_distance(self, link, k, rots, poss):
         """
