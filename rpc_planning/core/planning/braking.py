@@ -23,7 +23,8 @@ import dataclasses
 
 import numpy as np
 
-from rpc_planning.core.planning.replan import first_contact, grid
+from rpc_planning.core.planning.replan import first_contact
+from rpc_planning.core.planning.verify import published_times
 
 
 # Braking durations tried, shortest first [s]: 10 ms to 8 s, 12 % apart.
@@ -265,7 +266,7 @@ class BrakeTable:
     """
 
     def __init__(self, robot, spline, step=0.05, pause=None):
-        self.taus = grid(0.0, float(spline.duration[0]), step)
+        self.taus = published_times(float(spline.duration[0]), step)
         values = []
         for tau in self.taus:
             if pause is not None:

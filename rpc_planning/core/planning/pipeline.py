@@ -15,17 +15,18 @@ from rpc_planning.core import validation
 from rpc_planning.core.errors import IKError, InvalidInputError, RpcPlanningError, Status
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning import budget, optim, warm
-from rpc_planning.core.planning.evaluator import CONSTRAINT_FAMILIES, LogScaledProblem, \
-    TrajectoryEvaluator
+from rpc_planning.core.planning.evaluator import LogScaledProblem, TrajectoryEvaluator
 from rpc_planning.core.planning.obstacles import LINK_HALF_WIDTH, CollisionModel, \
     obstacle_from_dict
 from rpc_planning.core.planning.optim.slsqp import feasible_start
 from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.path_search import check_waypoints, plan_waypoint_path
 from rpc_planning.core.planning.regions import JointSpaceCollision
+from rpc_planning.core.planning.repair import check_and_repair, describe_candidate
 from rpc_planning.core.planning.result import STATUS_FAILURES, Failure, PlanResult
 from rpc_planning.core.planning.validity import ValidityChecker
 from rpc_planning.core.planning.waypoints import resolve_from, resolve_waypoints
+from rpc_planning.core.planning.verify import verify
 
 __all__ = ['Failure', 'PlanContext', 'PlanOptions', 'PlanResult', 'plan', 'resolve_waypoints']
 
@@ -224,11 +225,59 @@ def _plan(context, request):
         return result
 
     context.trajectory_started = time.perf_counter()
-    # First the thesis' joint-space ranges (tool and arm axes, Eq. 5.52-5.54); if the dense FCL
-    # re-check still finds contact, once more with the ranges inflated by the links'
-    # half-width (obstacles.LINK_HALF_WIDTH, conservative against the FCL link geometry).
-    for inflate in ((0.0, LINK_HALF_WIDTH) if obstacles else (0.0,)):
+    # The last repair of a contact the final check still finds: via points, the midpoints of
+    # the FCL-verified joint-space segments around it (the spline through them hugs the
+    # verified polyline more tightly), at most VIA_ROUNDS times.
+    via = []
+    for _ in range(VIA_ROUNDS + 1):
+        result = _optimise_with_ranges(context)
+        contact = getattr(result, 'contact_time', None)
+        if result.failure is not Failure.DENSE_COLLISION or contact is None:
+            break
+        denser, added = _via_points(context.waypoints, result.trajectory['waypoint_times'],
+                                    contact)
+        if len(denser) > validation.MAX_PATH_POINTS:
+            break
+        context.waypoints = denser
+        via.append(f'{added} via points (midpoints of the verified joint-space segments) '
+                   f'around the contact at t = {contact:.4f} s')
+    if via and result.algorithm is not None:
+        result.algorithm['repairs'] = via + list(result.algorithm.get('repairs', []))
+    return result
+
+
+#: Rounds of via points around a contact the final check finds (_plan, _via_points).
+VIA_ROUNDS = 2
+
+
+def _via_points(q_way, times, contact):
+    """
+    Insert the midpoints of the segments around a contact into the waypoints.
+
+    The segment holding time ``contact`` (waypoint times ``times``) and its two neighbours are
+    halved. Returns the new waypoints (n + added, 5) and the number added.
+    """
+    q_way = np.asarray(q_way, float)
+    k = int(np.clip(np.searchsorted(times, contact) - 1, 0, len(q_way) - 2))
+    halve = np.arange(max(k - 1, 0), min(k + 2, len(q_way) - 1))
+    mids = 0.5 * (q_way[halve] + q_way[halve + 1])
+    return np.insert(q_way, halve + 1, mids, axis=0), int(halve.size)
+
+
+def _optimise_with_ranges(context):
+    """
+    Optimise under the collision ranges, then inflated, then without them.
+
+    First the thesis' joint-space ranges (tool and arm axes, Eq. 5.52-5.54); if the dense FCL
+    re-check still finds contact, once more with the ranges inflated by the links'
+    half-width (obstacles.LINK_HALF_WIDTH, conservative against the FCL link geometry).
+    When the ranges alone leave no feasible timing (the spline must bulge deeper into a range
+    than the FCL-verified path does), they are dropped and FCL, the final check, decides.
+    """
+    for inflate in ((0.0, LINK_HALF_WIDTH) if context.obstacles else (0.0,)):
         result = _optimise(context, inflate)
+        if getattr(result, 'ranges_only', False):
+            return _optimise(context, None)
         if result.failure is not Failure.DENSE_COLLISION:
             break
     return result
@@ -237,8 +286,8 @@ def _plan(context, request):
 def _optimise(context, inflate):
     """Stage two (section 5.2): optimise the B-spline's time intervals, then check densely."""
     robot, options = context.robot, context.options
-    checks = [JointSpaceCollision(robot, o, inflate=inflate) for o in context.obstacles
-              if _has_sector(o)]
+    checks = [] if inflate is None else [JointSpaceCollision(robot, o, inflate=inflate)
+                                         for o in context.obstacles if _has_sector(o)]
     evaluator = TrajectoryEvaluator(robot, context.waypoints, degree=options.degree,
                                     objective=options.objective, n_samples=options.n_samples,
                                     collision_checks=checks,
@@ -283,83 +332,97 @@ def _optimise(context, inflate):
     if result.x is None or not result.feasible:
         timed_out = result.stop_reason is optim.StopReason.TIME_BUDGET
         status = Status.TIMED_OUT if timed_out else Status.INFEASIBLE
-        worst = ''
+        worst, ranges_only = '', False
         if result.x is not None:
-            ev = evaluator(problem.to_intervals(result.x)[None])
-            worst = max(CONSTRAINT_FAMILIES, key=lambda k: ev.violations[k][0])
-            worst = f'; the most violated constraint family is {worst!r}'
-        return context.result(status, f'no trajectory satisfies every limit{worst}; relax the '
-                              'limits, move the waypoints apart or allow more iterations',
-                              Failure.TIME_BUDGET if timed_out else
-                              Failure.NO_FEASIBLE_TRAJECTORY, timing=timing, algorithm=algorithm)
+            closest = describe_candidate(evaluator, problem.to_intervals(result.x))
+            worst = f'; the closest candidate violates {closest}'
+            margins = evaluator(problem.to_intervals(result.x)[None]).margins
+            ranges_only = bool(checks) and not timed_out and all(
+                m[0] <= 0 for k, m in margins.items() if k != 'collision')
+        failed = context.result(status, f'no trajectory satisfies every limit{worst}; relax the '
+                                'limits, move the waypoints apart or allow more iterations',
+                                Failure.TIME_BUDGET if timed_out else
+                                Failure.NO_FEASIBLE_TRAJECTORY, timing=timing,
+                                algorithm=algorithm)
+        failed.ranges_only = ranges_only
+        return failed
     h = problem.to_intervals(result.x)
     with budget.stage('the dense re-check'):
-        return _finish(context, evaluator, h, result, timing, algorithm)
+        return _finish(context, evaluator, h, result, timing, algorithm, problem)
 
 
-def _dense_check(evaluator, h, sample_period):
-    spline = evaluator.splines(h[None])
+def _dense_check(evaluator, h, sample_period, collision=None):
+    """Check intervals h as published (verify.verify)."""
+    return verify(evaluator, evaluator.splines(h[None]), sample_period, collision)
+
+
+def _reoptimiser(problem, seed):
+    """
+    Re-optimise from given intervals, for the repairs (repair.py).
+
+    The default optimiser ('gradient', gradients.py) warm-started from them: SLSQP with the
+    compiled kernel's batched derivatives (the back-offs the repair raised are read at every
+    call), one cold start, and a seeded PSO (100 iterations) when neither ends feasible. The
+    same for every algorithm: only the repair's local search, 10-100x faster than SLSQP and
+    PSO on the NumPy evaluator (random089 of bench_trajectory_stage.py: 93 s -> 1 s).
+    """
+    def reoptimise(h):
+        u0 = np.clip(problem.to_unit(h), 0.0, 1.0)
+        rng = np.random.default_rng(int(seed))
+        res = optim.get('gradient')(problem, problem.bounds, rng,
+                                    optim.settings_for('gradient', warm_start=u0,
+                                                       iterations=100))
+        return problem.to_intervals(res.x) if res.x is not None and res.feasible else None
+    return reoptimise
+
+
+def _finish(context, evaluator, h, result, timing, algorithm, problem=None):
+    # The final check runs on the trajectory as published (the one grid, the exact spline and
+    # the controller's quintics), and every constraint family has a repair (repair.py).
+    robot = context.robot
+    outcome = check_and_repair(evaluator, h, context.options.sample_period, context.collision,
+                               reoptimise=None if problem is None else
+                               _reoptimiser(problem, context.options.seed),
+                               check=lambda *args: _dense_check(*args))
+    ver, spline = outcome.verification, outcome.spline
+    pts = ver.points
     duration = float(spline.duration[0])
-    validation.check_point_count(duration, sample_period)
-    n_dense = max(int(np.ceil(duration / sample_period)) + 1, 3)
-    t = np.linspace(0.0, duration, n_dense)[None]
-    states = spline.evaluate(t, 3)[:, 0]
-    tau = evaluator.robot.inverse_dynamics(states[0], states[1], states[2])
-    return spline, t, states, tau, evaluator.evaluate_samples(t, states[:, None], tau[None])
-
-
-def _finish(context, evaluator, h, result, timing, algorithm):
-    # The optimiser saw n_samples per candidate; a peak between them can exceed a limit by a
-    # little. Velocity, acceleration and jerk scale as 1/s, 1/s^2, 1/s^3 under h -> s h, so
-    # such a miss is repaired by slowing down just enough (at most five tries).
-    robot, collision = context.robot, context.collision
-    period = context.options.sample_period
-    for _ in range(5):
-        spline, t, states, tau, ev = _dense_check(evaluator, h, period)
-        kinematic = max(ev.violations[k][0] for k in ('velocity', 'acceleration', 'jerk'))
-        others = sum(ev.violations[k][0] for k in ev.violations
-                     if k not in ('velocity', 'acceleration', 'jerk'))
-        if kinematic <= 0 or others > 0:
-            break
-        h = h * (1.0 + kinematic) ** (1.0 / 3.0) * 1.002
-
-    duration = float(spline.duration[0])
-    violations = {k: float(v[0]) for k, v in ev.violations.items()}
+    violations = dict(ver.violations)
     lim = evaluator.limits
-    peaks = {'velocity': np.abs(states[1]).max(0).tolist(),
-             'acceleration': np.abs(states[2]).max(0).tolist(),
-             'jerk': np.abs(states[3]).max(0).tolist(), 'torque': np.abs(tau).max(0).tolist()}
     limits = {'velocity': lim.velocity_max.tolist(),
               'acceleration': lim.acceleration_max.tolist(), 'jerk': lim.jerk_max.tolist(),
               'torque': lim.torque_max.tolist(), 'velocity_min': lim.velocity_min.tolist()}
-    clearance = None
-    if collision is not None:
-        clearance = collision.min_clearance(states[0])
-        violations['collision'] = max(violations['collision'], max(0.0, -clearance))
     trajectory = {'joint_names': list(robot.joint_names), 'degree': int(evaluator.degree),
                   'motion_time_s': duration, 'waypoint_times': spline.times[0].tolist(),
-                  'waypoints': evaluator.waypoints.tolist(), 't': t[0].tolist(),
-                  'positions': states[0].tolist(), 'velocities': states[1].tolist(),
-                  'accelerations': states[2].tolist(), 'jerks': states[3].tolist(),
-                  'efforts': tau.tolist()}
-    # The reported objective is the dense (sample_period) Simpson value, not the optimiser's.
-    objective = {'name': evaluator.objective_name, 'value': float(ev.objective[0]),
+                  'waypoints': evaluator.waypoints.tolist(), 't': pts.t.tolist(),
+                  'positions': pts.positions.tolist(), 'velocities': pts.velocities.tolist(),
+                  'accelerations': pts.accelerations.tolist(), 'jerks': pts.jerks.tolist(),
+                  'efforts': pts.efforts.tolist()}
+    # The reported objective is the Simpson value on the published grid, not the optimiser's.
+    states = np.stack((pts.positions, pts.velocities, pts.accelerations, pts.jerks))[:, None]
+    value = evaluator.objective(pts.t[None], states, pts.efforts[None])
+    objective = {'name': evaluator.objective_name, 'value': float(value[0]),
                  'optimiser_value': float(result.objective)}
-    common = {'timing': timing, 'algorithm': algorithm, 'objective': objective, 'peaks': peaks,
-              'limits': limits, 'violations': violations, 'trajectory': trajectory,
-              'path': context.path, 'min_clearance_m': clearance}
-    if any(v > 1e-9 for v in violations.values()):
-        worst = max(violations, key=violations.get)
-        status, failure, message = Status.INFEASIBLE, Failure.DENSE_LIMITS, (
-            f'the dense re-check of the trajectory violates {worst!r} by '
-            f'{violations[worst]:.3g}; use more optimiser samples (n_samples) or more iterations')
-        if worst == 'collision':
+    algorithm = dict(algorithm, repairs=outcome.repairs)
+    common = {'timing': timing, 'algorithm': algorithm, 'objective': objective,
+              'peaks': ver.peaks, 'limits': limits, 'violations': violations,
+              'trajectory': trajectory, 'path': context.path,
+              'min_clearance_m': ver.min_clearance}
+    if not outcome.ok:
+        status, failure, message = Status.INFEASIBLE, Failure.DENSE_LIMITS, outcome.message
+        if ver.worst() == 'collision' and not outcome.between_points:
             status, failure = Status.PLANNING_FAILED, Failure.DENSE_COLLISION
-            message = (f'the trajectory passes {-clearance:.4f} m into an obstacle; add via '
-                       'points around it')
+            message = (f'the trajectory passes {violations["collision"]:.4f} m into an '
+                       f'obstacle; add via points around it ({outcome.message})')
         planned = context.result(status, message, failure, **common)
+        planned.contact_time = float(ver.findings['collision'].time)
     else:
         planned = context.result(Status.OK, 'trajectory planned',
                                  options=context.options.to_dict(), **common)
     planned.spline = spline
+    # The trajectory stage's time includes the final check and its repairs (and, after via
+    # points, the earlier rounds).
+    now = time.perf_counter()
+    planned.timing.update(trajectory_s=now - context.trajectory_started,
+                          total_s=now - context.started)
     return planned
