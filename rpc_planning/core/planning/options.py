@@ -93,9 +93,10 @@ def check_value(spec: OptionSpec, value: Any) -> Optional[str]:
     if spec.kind is list:
         if not isinstance(value, (list, tuple)) or \
                 (spec.length is not None and len(value) != spec.length):
-            return f'{name} needs {spec.length} numbers'
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
-            return f'{name} needs {spec.length} finite numbers'
+            return f'{name} needs {spec.length or "a list of"} numbers'
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                   for v in value):
+            return f'{name} needs {spec.length or "a list of"} finite numbers'
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or \
             (spec.kind is int and not float(value).is_integer()):
@@ -154,6 +155,12 @@ class PlanOptions:
                           minimum=0.0, maximum=0.5)
     path_only: bool = option(False, 'stop after the intermediate-point path', bool,
                              node=False)
+    intervals: Optional[list] = option(None, 'fixed time intervals h_i [s] between the joint '
+                                       'waypoints (n_waypoints - 1 positive numbers): no '
+                                       'optimisation, the spline at this timing is checked and '
+                                       'reported (a published timing, e.g. the '
+                                       't5_roundtrip_table_6_19 scenario)', list, 'Eq. 5.46',
+                                       node=False)
     start: str = option('current', 'start state: current (the measured joint_states, as '
                         "MoveIt's current-state monitor; a transfer to the first waypoint is "
                         'prepended when it is farther than start_tolerance) or first_waypoint',
@@ -202,6 +209,9 @@ def options_schema() -> dict:
         entry: dict = {'description': spec.text}
         if spec.choices is not None:
             entry['enum'] = list(spec.choices)
+        elif spec.kind is list:
+            entry.update(type='array', minItems=spec.length or 1, maxItems=spec.length or 63,
+                         items={'type': 'number', 'exclusiveMinimum': 0.0})
         elif spec.kind is bool:
             entry['type'] = 'boolean'
         else:

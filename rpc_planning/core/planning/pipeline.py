@@ -7,6 +7,7 @@ that says what to change; no exception escapes :func:`plan` for bad input.
 """
 import dataclasses
 import time
+import types
 from typing import Any, Callable, Optional
 
 import numpy as np
@@ -243,6 +244,8 @@ def _optimise(context, inflate):
                                     objective=options.objective, n_samples=options.n_samples,
                                     collision_checks=checks,
                                     start_derivatives=context.start_derivatives)
+    if options.intervals is not None:
+        return _fixed_timing(context, evaluator)
     bounds = evaluator.interval_bounds()
     problem = LogScaledProblem(evaluator.problem(), bounds)
     name = options.algorithm
@@ -293,6 +296,25 @@ def _optimise(context, inflate):
                               Failure.TIME_BUDGET if timed_out else
                               Failure.NO_FEASIBLE_TRAJECTORY, timing=timing, algorithm=algorithm)
     h = problem.to_intervals(result.x)
+    with budget.stage('the dense re-check'):
+        return _finish(context, evaluator, h, result, timing, algorithm)
+
+
+def _fixed_timing(context, evaluator):
+    """No optimisation: check and report the spline at the request's ``intervals``."""
+    h = np.asarray(context.options.intervals, dtype=float)
+    n_int = len(context.waypoints) - 1
+    if h.shape != (n_int,) or np.any(h <= 0.0):
+        raise InvalidInputError(f'options.intervals needs {n_int} positive numbers (one per '
+                                f'gap between the {n_int + 1} waypoints), got {h.size}; a '
+                                'path stage (obstacles) changes the number of waypoints, so '
+                                'fixed intervals need joint waypoints without obstacles')
+    # The optimiser's value at the optimiser's sampling (n_samples), as for an optimised plan.
+    result = types.SimpleNamespace(objective=float(evaluator(h[None]).objective[0]))
+    timing = {'path_s': context.path_s, 'total_s': 0.0,
+              'trajectory_s': time.perf_counter() - context.trajectory_started}
+    algorithm = {'name': 'fixed_intervals', 'seed': context.options.seed, 'iterations': 0,
+                 'evaluations': 1, 'stop_reason': 'fixed intervals (options.intervals)'}
     with budget.stage('the dense re-check'):
         return _finish(context, evaluator, h, result, timing, algorithm)
 
