@@ -2,10 +2,11 @@
 # the round trip of t5_roundtrip.yaml (Table 6.16 out and back, theta5 = 2 theta4) at fixed
 # time intervals, with no optimisation (options.intervals). The thesis does not print its
 # intervals: these are the least-squares fit of the 12 (mirrored) intervals to the 15 velocity,
-# acceleration and jerk peaks of Table 6.19's FMA row with the motion time pinned to the
-# published 9.9434 s (tools/thesis_analysis.py fit_intervals; docs/reproduction.md, "Round
-# trip"). At degree 5 the report's peaks are within 0.40 % of the table
-# (test/test_reproduction_scenario.py) and the force_thesis_code objective within 2.7 %.
+# acceleration and jerk peaks of Table 6.19's FMA row, with the motion time pinned to the
+# published 9.9434 s and the Stribeck minimum velocity of Eq. 5.55 satisfied (the thesis
+# reports no violated limit; tools/thesis_analysis.py fit_intervals with v_min;
+# docs/reproduction.md, "Round trip"). At degree 5 the report's 15 peaks are within 0.63 % of
+# the table (test/test_reproduction_scenario.py); the force_thesis_code objective is +6.2 %.
 # This file reproduces the thesis' trajectory; it does not reproduce its optimisation (our
 # optimisers do not land on these intervals: docs/reproduction.md, "Our optimiser").
 name: t5_roundtrip_table_6_19
@@ -29,4 +30,4 @@ options:
   degree: 5
   objective: force_thesis_code
   n_samples: 1001
-  intervals: [1.145236, 0.623467, 0.908943, 0.883045, 0.662337, 0.74865, 0.74865, 0.662337, 0.883045, 0.908943, 0.623467, 1.145236]
+  intervals: [1.327726, 0.704236, 0.805001, 0.744558, 0.640724, 0.749456, 0.749456, 0.640724, 0.744558, 0.805001, 0.704236, 1.327726]

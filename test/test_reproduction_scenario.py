@@ -1,0 +1,65 @@
+"""The round trip of Table 6.19 through the public command (rpc-plan), and options.intervals."""
+import json
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from rpc_planning.cli import plan as rpc_plan
+from rpc_planning.core.errors import Status
+from rpc_planning.core.io import scenarios as rpc_io
+from rpc_planning.core.planning.pipeline import plan
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, 'tools'))
+
+import thesis_analysis as ta  # noqa: E402
+from thesis_data import TABLE_6_19  # noqa: E402
+
+SCENARIO = 't5_roundtrip_table_6_19'
+
+
+def test_rpc_plan_reproduces_the_table_6_19_peaks_within_1_percent(tmp_path):
+    out = tmp_path / 'report.json'
+    assert rpc_plan.main([SCENARIO, '--out', str(out)]) == 0
+    report = json.loads(out.read_text(encoding='utf-8'))
+    assert report['status'] == 'OK'                      # Eq. 5.55 included: no violated limit
+    assert report['algorithm']['name'] == 'fixed_intervals'
+    fma = TABLE_6_19['fma']
+    assert report['trajectory']['motion_time_s'] == pytest.approx(fma['time'], abs=1e-3)
+    for kind in ('velocity', 'acceleration', 'jerk'):
+        ratio = np.array(report['peaks'][kind]) / np.array(fma[kind])
+        assert np.all(np.abs(ratio - 1.0) < 0.01), (kind, ratio)
+    # The objective is the Table 6.19 reconstruction, evaluated on the published trajectory.
+    assert report['objective']['name'] == 'force_thesis_code'
+
+
+def test_the_scenario_intervals_are_the_fit_to_table_6_19():
+    request = rpc_io.load_scenario(rpc_io.scenario_path(SCENARIO))
+    way = np.asarray(request['waypoints']['joint'], float)
+    assert np.allclose(way, ta.roundtrip(ta.load_scenario('t5')['waypoints']['joint']),
+                       atol=1e-4)
+    from rpc_planning.core.model.robot import RpcRobot
+    fma = TABLE_6_19['fma']
+    h, err = ta.fit_intervals(way, ta.thesis_matrix(fma), 12, fma['time'],
+                              v_min=RpcRobot.from_config().limits.velocity_min)
+    assert np.allclose(request['options']['intervals'], h, rtol=1e-4, atol=1e-5)
+    assert np.abs(err).max() < 0.01
+
+
+def test_fixed_intervals_are_checked_and_explained():
+    request = rpc_io.load_scenario(rpc_io.scenario_path(SCENARIO))
+    short = dict(request, options=dict(request['options'], intervals=[1.0] * 5))
+    result = plan(short)
+    assert result.status is Status.INVALID_INPUT
+    assert 'options.intervals needs 12 positive numbers' in result.message
+    with pytest.raises(Exception, match='intervals'):
+        rpc_io.validate(dict(request, options=dict(request['options'], intervals=[-1.0] * 12)),
+                        'plan_request.schema.json')
+    # Much faster than the published timing: the dense re-check reports what is violated.
+    fast = dict(request, options=dict(request['options'],
+                                      intervals=[0.05] * 12))
+    result = plan(fast)
+    assert result.status is Status.INFEASIBLE
+    assert result.peaks['velocity'][0] > 5 * TABLE_6_19['fma']['velocity'][0]

@@ -1,0 +1,187 @@
+"""
+The objective and torque experiments behind docs/reproduction.md, Table 6.19.
+
+Which reading of Eq. 5.45 gives Table 6.19's objective and torque peaks (the inverse problem
+of issue 16), how well the peaks determine the objective (interval identifiability), whether
+the thesis' intervals are optimal under the ``force_thesis_code`` variant, and which models of
+joints 4 and 5 give their torque peaks.
+"""
+import numpy as np
+from scipy.integrate import simpson
+from scipy.optimize import brentq, least_squares, minimize
+
+from rpc_planning.core.planning.constraints import stribeck_violation
+from rpc_planning.core.planning.thesis_code import force_thesis_code, thesis_code_torques
+from rpc_planning.core.planning.trajectory import interpolate
+from thesis_analysis import symmetric
+
+
+def objective_interpretations(robot, t, q, qd, qdd):
+    """
+    Eq. 5.45 under the readings tried so far and the thesis-code variant.
+
+    Returns
+    -------
+    list of (name, objective, torque peaks (5,))
+
+    """
+    duration = t[-1] - t[0]
+    tau_in = robot.inverse_dynamics(q, qd, qdd, gravity=False)
+    grav = robot.gravity(q)
+    tau = tau_in + grav
+    jmat = robot.transmission
+
+    def integral(force):
+        return float(simpson(np.sum(force ** 2, -1), x=t))
+
+    joint3_gravity = tau.copy()
+    joint3_gravity[:, 2] += robot.config.published_dynamics.h33 * robot.gravity_acceleration
+    hqdd = np.einsum('nij,nj->ni', robot.mass_matrix(q), qdd)
+    tc = thesis_code_torques(robot, q, qd, qdd)
+    return [
+        ('Eq. 5.45 with gravity (printed model, our `force`)', integral(jmat * tau), tau),
+        ('without gravity (our `force_inertial`)', integral(jmat * tau_in), tau_in),
+        ("F = J H q'' only", integral(jmat * hqdd), hqdd),
+        ('time average of the first', integral(jmat * tau) / duration, tau),
+        ('gravity also on joint 3 (h33 g)', integral(jmat * joint3_gravity), joint3_gravity),
+        ('thesis-code loads, integral', integral(jmat * tc), tc),
+        ('thesis-code loads, time average (`force_thesis_code`)',
+         float(force_thesis_code(robot, t[None], q[None], qd[None], qdd[None])[0]), tc),
+    ]
+
+
+def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_code'):
+    """
+    Minimise an objective over the symmetric interval shape at the duration of h_ref.
+
+    ``objective``: 'force_thesis_code' or 'force_inertial' (Eq. 5.45 without gravity).
+    Returns the optimal intervals (n_int,). SLSQP from the reference shape and from uniform.
+    """
+    n_int = len(h_ref)
+    n_free = (n_int + 1) // 2
+    total = float(np.sum(h_ref))
+
+    def cost(x):
+        h = symmetric(x, n_int)
+        t, states = interpolate(way, h[None], degree).sample(n)
+        if objective == 'force_inertial':
+            tau = robot.inverse_dynamics(states[0], states[1], states[2], gravity=False)
+            return float(simpson(np.sum(robot.actuator_forces(tau) ** 2, -1), x=t, axis=1)[0])
+        return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
+
+    cons = {'type': 'eq', 'fun': lambda x: np.sum(symmetric(x, n_int)) - total}
+    best = None
+    for x0 in (h_ref[:n_free], np.full(n_free, total / n_int)):
+        sol = minimize(cost, x0, method='SLSQP', constraints=[cons],
+                       bounds=[(0.05, total)] * n_free, options={'ftol': 1e-10, 'maxiter': 300})
+        if best is None or sol.fun < best.fun:
+            best = sol
+    return symmetric(best.x, n_int)
+
+
+def stribeck_scale(robot, way, h, degree=5, joint=0):
+    """
+    Smallest slow-down s >= 1 at which ``joint`` violates Eq. 5.55 (its Stribeck minimum).
+
+    The thesis' reading (section 5.2.2.3: t1, t2 are the instants the joint reaches the
+    Stribeck velocity) makes the minimum speed binding once the motion is slow enough.
+    """
+    v_min = robot.limits.velocity_min[joint:joint + 1]
+
+    def violation(scale):
+        t, states = interpolate(way, (scale * np.asarray(h))[None], degree).sample(4001)
+        v = states[1][..., joint:joint + 1]
+        never = float(np.abs(v).max() < v_min[0])
+        return max(float(stribeck_violation(v, v_min)[0]), never)
+
+    grid = np.linspace(0.9, 1.3, 81)
+    values = np.array([violation(s) for s in grid])
+    bad = np.nonzero(values > 0)[0]
+    if bad.size == 0:
+        return None, values
+    first = bad[bad > 0][0] if np.any(bad > 0) else bad[0]
+    if first == 0:
+        return float(grid[0]), values
+    return float(brentq(lambda s: violation(s) - 1e-9, grid[first - 1], grid[first])), values
+
+
+def gravity_tilt_fit(robot, q, qd, qdd, torque):
+    """Best single tilted gravity vector for the first three torque peaks (rejected variant)."""
+    masses = np.array([b.mass for b in robot.bodies])
+    basis = np.empty(q.shape + (3,))
+    eps = 1e-6
+    for j in range(5):
+        dq = np.zeros(5)
+        dq[j] = eps
+        diff = robot.body_com_positions(q + dq) - robot.body_com_positions(q - dq)
+        basis[:, j] = np.einsum('b,bnk->nk', masses, diff / (2 * eps))
+    tau_in = robot.inverse_dynamics(q, qd, qdd, gravity=False)
+
+    def peaks(acc):
+        return np.abs(tau_in - basis @ acc).max(0)
+
+    sol = least_squares(lambda a: np.log(peaks(a)[:3] / np.asarray(torque[:3])),
+                        np.array([0.0, 0.0, -9.81]))
+    return sol.x, peaks(sol.x)
+
+
+def joint1_forms(robot, q, qd, qdd, torque, loads):
+    """
+    Objective (time average, Eq. 5.45) for one-parameter joint-1 loads fitted to its peak.
+
+    Joints 2 and 3 keep ``loads``; joint 1 carries -k f(q) with k from the joint-1 peak.
+
+    Returns
+    -------
+    list of (form, k, objective)
+
+    """
+    tau_in = robot.inverse_dynamics(q, qd, qdd, gravity=False)
+    t = np.linspace(0.0, 1.0, len(q))
+    out = []
+    for name, shape in (('-k sin(theta1)', np.sin(q[:, 0])), ('-k theta1', q[:, 0])):
+        k = brentq(lambda k: np.abs(tau_in[:, 0] - k * shape).max() - torque[0], 0.0, 200.0)
+        tau = tau_in.copy()
+        tau[:, 0] -= k * shape
+        tau[:, 1] += loads['joint2']
+        tau[:, 2] += loads['joint3']
+        out.append((name, k, float(simpson(np.sum(robot.actuator_forces(tau) ** 2, -1), x=t))))
+    return out
+
+
+def free_optimum(robot, way, objective_joints=(0, 1, 2, 4), seed=0):
+    """
+    PSO on ``force_thesis_code`` over the six free intervals, the duration free.
+
+    The Stribeck rule of Eq. 5.55 applies on the given joints, and every moving joint must
+    reach v_min.
+
+    Returns
+    -------
+    h : ndarray, shape (12,)
+
+    """
+    from rpc_planning.core.planning import optim
+    v_min = robot.limits.velocity_min
+
+    def problem(x):
+        h = symmetric_batch(np.exp(x))
+        t, states = interpolate(way, h, 5).sample(201)
+        value = force_thesis_code(robot, t, states[0], states[1], states[2])
+        violation = np.zeros(len(x))
+        for j in objective_joints:
+            v = states[1][..., j:j + 1]
+            never = np.maximum(0.0, 1.0 - np.abs(v).max(axis=(1, 2)) / v_min[j])
+            violation = np.maximum(violation, np.maximum(
+                stribeck_violation(v, v_min[j:j + 1]), never))
+        return value, violation
+
+    bounds = (np.full(6, np.log(0.1)), np.full(6, np.log(5.0)))
+    result = optim.minimize('pso', problem, bounds, seed=seed,
+                            settings=optim.Settings(population=30, iterations=300))
+    return symmetric(np.exp(result.x), 12)
+
+
+def symmetric_batch(half):
+    """(n, k) halves -> (n, 2k) round-trip interval vectors."""
+    return np.concatenate((half, half[:, ::-1]), axis=1)
