@@ -11,11 +11,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TOOL = os.path.join(ROOT, 'tools', 'reproduce.py')
 sys.path.insert(0, os.path.join(ROOT, 'tools'))
 
+import path_analysis as pa  # noqa: E402
 import thesis_analysis as ta  # noqa: E402
 from rpc_planning.core.planning.t7m import t7m_spline  # noqa: E402
 from rpc_planning.core.planning.thesis_code import THESIS_CODE_LOADS  # noqa: E402
 
-REDUCED = ('roundtrip', 'case3', 'g4')
+REDUCED = ('table_6_16', 'case3', 'd1d2', 'g4')
 
 
 def _run(*args, cwd=ROOT):
@@ -49,7 +50,7 @@ def test_check_passes_on_the_committed_doc_and_fails_on_a_stale_one(tmp_path):
 
 
 def test_case3_reconstruction_matches_table_6_10():
-    model = ta.case3_model()
+    model = pa.case3_model()
     for obstacle in ('cylinder', 'cube', 'sphere'):
         rows = ta.TABLE_PATH_FMA[f'case3_{obstacle}']
         assert len(rows) == len(model) == 4

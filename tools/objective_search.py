@@ -185,3 +185,130 @@ def free_optimum(robot, way, objective_joints=(0, 1, 2, 4), seed=0):
 def symmetric_batch(half):
     """(n, k) halves -> (n, 2k) round-trip interval vectors."""
     return np.concatenate((half, half[:, ::-1]), axis=1)
+
+
+def _objective(robot, way, h, n):
+    t, states = interpolate(way, np.asarray(h)[None], 5).sample(n)
+    return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
+
+
+def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
+    """
+    Lowest and highest ``force_thesis_code`` over the intervals that reproduce the peaks.
+
+    Over the symmetric intervals with the motion time ``duration`` and all 15 kinematic peaks
+    within ``tol`` of ``target`` (3, 5) (and, with ``v_min``, Eq. 5.55 in our reading), SLSQP
+    from each of ``starts`` (free halves, (k, 6)); the optimiser samples 2001 points, the
+    result is re-measured at 4001 and kept only when it meets the peak tolerance there.
+
+    Returns
+    -------
+    dict
+        'min' and 'max': (objective, h (12,), worst peak error) or None when none was found.
+
+    """
+    def full(x):
+        return symmetric(x, 12)
+
+    def peaks_margin(x):
+        t, states = interpolate(way, full(x)[None], 5).sample(2001)
+        peaks = np.abs(states[1:4, 0]).max(axis=1)
+        return 0.995 * tol - np.abs(np.log(peaks / target)).ravel()
+
+    constraints = [{'type': 'eq', 'fun': lambda x: full(x).sum() - duration},
+                   {'type': 'ineq', 'fun': peaks_margin}]
+    if v_min is not None:
+        def stribeck_margin(x):
+            t, states = interpolate(way, full(x)[None], 5).sample(2001)
+            return -stribeck_violation(states[1], 1.002 * v_min)
+
+        constraints.append({'type': 'ineq', 'fun': stribeck_margin})
+    out = {}
+    for key, sign in (('min', 1.0), ('max', -1.0)):
+        best = None
+        for x0 in starts:
+            sol = minimize(lambda x: sign * _objective(robot, way, full(x), 1001) / 6.67e4,
+                           np.asarray(x0, float), method='SLSQP', constraints=constraints,
+                           bounds=[(0.1, 5.0)] * 6, options={'maxiter': 200, 'ftol': 1e-10})
+            h = full(sol.x)
+            t, states = interpolate(way, h[None], 5).sample(4001)
+            worst = float(np.abs(np.abs(states[1:4, 0]).max(axis=1) / target - 1).max())
+            feasible = v_min is None or stribeck_violation(states[1], v_min)[0] <= 0
+            if worst > tol * 1.001 or not feasible:
+                continue
+            value = _objective(robot, way, h, 4001)
+            if best is None or sign * value < sign * best[0]:
+                best = (value, h, worst)
+        out[key] = best
+    return out
+
+
+def own_joint_torques(q_dot, q_ddot, inertia=None, viscous=None):
+    """
+    Joints 4 and 5 driven only by their own motion: tau = I q'' + b q' (shape (n, 2)).
+
+    Table 6.14 prints zero torques on joints 4 and 5 while joints 1-3 move and the tool is
+    held still, so the thesis' joint-4/5 torques carry no gravity and no coupling from the
+    other joints; these one-parameter models are what is left.
+    """
+    tau = np.zeros_like(q_dot)
+    if inertia is not None:
+        tau = tau + np.asarray(inertia) * q_ddot
+    if viscous is not None:
+        tau = tau + np.asarray(viscous) * q_dot
+    return tau
+
+
+def joint45_models(robot, states_by_row, table, masses, lugre):
+    """
+    Joint-4/5 torque peaks of Table 6.19 under candidate models.
+
+    Parameters
+    ----------
+    robot : RpcRobot
+        The printed model (for the first two models) and the transmission J.
+    states_by_row : dict
+        row -> (q, qd, qdd), each (n, 5), at that row's fitted intervals.
+    table : dict
+        Table 6.19 rows (their 'torque' peaks).
+    masses : sequence of float
+        Table 6.2's equivalent masses M_i (Eq. 4.36-4.41).
+    lugre : LugreParams-like
+        Table 6.3 friction (``robot.config.lugre``: f_coulomb, f_static, sigma2, v_stribeck).
+
+    Returns
+    -------
+    list of (name, parameters text, {row: peaks (2,)})
+        One-parameter models are fitted on the FMA row; PSO and GA are predictions.
+
+    """
+    jmat = robot.transmission[3:5]
+    q, qd, qdd = states_by_row['fma']
+    fma = np.asarray(table['fma']['torque'][3:5])
+    inertia = fma / np.abs(qdd[:, 3:5]).max(0)
+    viscous = fma / np.abs(qd[:, 3:5]).max(0)
+    equivalent = np.asarray(masses[3:5]) / jmat ** 2      # M_i on the piston, Eq. 4.38-4.41
+
+    def lugre_torque(v):
+        y_dot = v / jmat
+        fc, fs = np.asarray(lugre.f_coulomb[3:5]), np.asarray(lugre.f_static[3:5])
+        g = fc + (fs - fc) * np.exp(-(y_dot / np.asarray(lugre.v_stribeck[3:5])) ** 2)
+        return (np.sign(y_dot) * g + np.asarray(lugre.sigma2[3:5]) * y_dot) / jmat
+
+    models = [
+        ('printed model with gravity (Eq. 4.32, our `force`)', '',
+         lambda q, qd, qdd: robot.inverse_dynamics(q, qd, qdd)[:, 3:5]),
+        ('printed model without gravity (`force_thesis_code`)', '',
+         lambda q, qd, qdd: robot.inverse_dynamics(q, qd, qdd, gravity=False)[:, 3:5]),
+        ("equivalent mass on the piston, M_i q'' / J_i² (Table 6.2)",
+         f'I = {equivalent[0]:.4g}, {equivalent[1]:.4g} kg m²',
+         lambda q, qd, qdd: own_joint_torques(qd[:, 3:5], qdd[:, 3:5], equivalent)),
+        ('LuGre steady-state friction (Table 6.3)', '',
+         lambda q, qd, qdd: lugre_torque(qd[:, 3:5])),
+        ("own inertia I q'', fitted on FMA", f'I = {inertia[0]:.4g}, {inertia[1]:.4g} kg m²',
+         lambda q, qd, qdd: own_joint_torques(qd[:, 3:5], qdd[:, 3:5], inertia)),
+        ("own viscous b q', fitted on FMA", f'b = {viscous[0]:.4g}, {viscous[1]:.4g} N m s',
+         lambda q, qd, qdd: own_joint_torques(qd[:, 3:5], qdd[:, 3:5], None, viscous)),
+    ]
+    return [(name, text, {row: np.abs(model(*s)).max(0) for row, s in states_by_row.items()})
+            for name, text, model in models]
