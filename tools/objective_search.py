@@ -213,7 +213,7 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
     def peaks_margin(x):
         t, states = interpolate(way, full(x)[None], 5).sample(2001)
         peaks = np.abs(states[1:4, 0]).max(axis=1)
-        return 0.995 * tol - np.abs(np.log(peaks / target)).ravel()
+        return 0.99 * tol - np.abs(np.log(peaks / target)).ravel()
 
     constraints = [{'type': 'eq', 'fun': lambda x: full(x).sum() - duration},
                    {'type': 'ineq', 'fun': peaks_margin}]
@@ -234,7 +234,7 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
             t, states = interpolate(way, h[None], 5).sample(4001)
             worst = float(np.abs(np.abs(states[1:4, 0]).max(axis=1) / target - 1).max())
             feasible = v_min is None or stribeck_violation(states[1], v_min)[0] <= 0
-            if worst > tol * 1.001 or not feasible:
+            if worst > tol or not feasible:
                 continue
             value = _objective(robot, way, h, 4001)
             if best is None or sign * value < sign * best[0]:

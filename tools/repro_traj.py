@@ -163,7 +163,8 @@ def section_objective_range(ctx):
            "row's 15 kinematic peaks within 1 % at its published duration "
            '(`objective_search.objective_range`, SLSQP from both fits, re-measured at 4001 '
            'samples), without and with Eq. 5.55 (our reading):', '',
-           '| row | constraint | objective, thesis | lowest | highest | thesis inside? |',
+           '| row | constraint | objective, thesis | lowest | highest | '
+           'thesis in [lowest, highest]? |',
            '|---|---|---|---|---|---|']
     v_min = ctx.robot.limits.velocity_min
     for alg in ROWS:
@@ -175,7 +176,7 @@ def section_objective_range(ctx):
             cells = []
             for key in ('min', 'max'):
                 if found[key] is None:
-                    cells.append('not found')
+                    cells.append('none found (SLSQP)')
                     continue
                 value, h, worst = found[key]
                 cells.append(f'{value:.4g} ({100 * (value / ref["objective"] - 1):+.1f} %, '
