@@ -22,7 +22,8 @@ RELEASED_DEFAULTS = {
     'iterations': 300, 'tol_cov': 1e-3, 'tol_fp': 1e-1, 'n_samples': 51, 'sample_period': 0.01,
     'time_budget_s': None, 'step_radius': 0.10, 'd_rel': 0.10, 'path_only': False,
     'start': 'current',   # issue 13
-    'intervals': None}   # issue 16: fixed timing (config/scenarios/t5_roundtrip_table_6_19)
+    'intervals': None,   # issue 16: fixed timing (config/scenarios/t5_roundtrip_table_6_19)
+    'trajectory_type': 'bspline'}   # issue 16: T7M (config/scenarios/t7m_roundtrip)
 RELEASED_NODE_DEFAULTS = {
     'algorithm': 'gradient', 'degree': 5, 'objective': 'force', 'step_radius': 0.10, 'd_rel': 0.10,
     'population': 0, 'iterations': 300, 'tol_cov': 1e-3, 'tol_fp': 1e-1, 'seed': 0,

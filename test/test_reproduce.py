@@ -100,12 +100,12 @@ def test_t7m_minimises_jerk_among_c3_septic_splines():
     ours = jerk_integral(spline)
     assert lower <= ours <= 1.5 * lower
     bumped = t7m_spline(values, times)
-    bumped.knot_derivatives[2, 0] += 0.05
+    derivs = bumped.knot_derivatives[0]
+    derivs[2, 0] += 0.05
     from rpc_planning.core.planning.t7m import _segment_operator
     for i in (1, 2):
-        data = np.concatenate(([values[i]], bumped.knot_derivatives[i], [values[i + 1]],
-                               bumped.knot_derivatives[i + 1]))
-        bumped.coefficients[i] = _segment_operator(times[i + 1] - times[i]) @ data
+        data = np.concatenate(([values[i]], derivs[i], [values[i + 1]], derivs[i + 1]))
+        bumped.coefficients[0, i] = _segment_operator(times[i + 1] - times[i]) @ data
     assert jerk_integral(bumped) > ours
 
 

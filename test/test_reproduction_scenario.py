@@ -63,3 +63,56 @@ def test_fixed_intervals_are_checked_and_explained():
     result = plan(fast)
     assert result.status is Status.INFEASIBLE
     assert result.peaks['velocity'][0] > 5 * TABLE_6_19['fma']['velocity'][0]
+
+
+def _hermite_reference(spline, t):
+    """SciPy's piecewise Hermite polynomials through T7M's knot data, at times t (q, v, a, j)."""
+    from scipy.interpolate import BPoly
+    times = spline.times[0]
+    derivs = spline.knot_derivatives[0]                 # (n_wp, 3, n_j): v, a, j per knot
+    out = np.empty((4, t.size, derivs.shape[-1]))
+    for j in range(derivs.shape[-1]):
+        values = [[q, *d[:, j]] for q, d in zip(spline.evaluate(times[None], 0)[0, 0, :, j],
+                                                 derivs)]
+        curve = BPoly.from_derivatives(times, values, orders=7)
+        out[:, :, j] = [curve(t, nu=m) for m in range(4)]
+    return out
+
+
+def test_t7m_is_a_trajectory_type_of_the_planner(tmp_path):
+    from rpc_planning.core.planning.t7m import t7m_spline
+    out = tmp_path / 'report.json'
+    assert rpc_plan.main(['t7m_roundtrip', '--out', str(out)]) == 0
+    report = json.loads(out.read_text(encoding='utf-8'))
+    assert report['status'] == 'OK' and report['trajectory']['degree'] == 7
+    traj = report['trajectory']
+    times, way = np.array(traj['waypoint_times']), np.array(traj['waypoints'])
+    assert times[-1] == pytest.approx(TABLE_6_19['fma']['time'], abs=1e-3)   # T5's knot times
+    t = np.array(traj['t'])
+    reference = _hermite_reference(t7m_spline(way, times), t)
+    for m, key in enumerate(('positions', 'velocities', 'accelerations', 'jerks')):
+        assert np.allclose(np.array(traj[key])[:-1], reference[m][:-1], atol=1e-7), key
+    # Not the B-spline: T5 at the same knots differs by far more than that.
+    t5 = ta.dense_states(way, np.diff(times))
+    assert np.abs(np.interp(t, t5[0], t5[2][:, 1]) - reference[1][:, 1]).max() > 1e-3
+
+
+def test_the_optimiser_times_a_t7m_trajectory():
+    from rpc_planning.core.planning.gradients import CompiledEvaluation
+    from rpc_planning.core.planning.t7m import T7MEvaluator, t7m_spline
+    request = rpc_io.load_scenario(rpc_io.scenario_path('t5'))
+    options = dict(request.get('options', {}), trajectory_type='t7m', algorithm='slsqp',
+                   objective='force')
+    result = plan(dict(request, options=options))
+    assert result.status is Status.OK and result.trajectory['degree'] == 7
+    times = np.array(result.trajectory['waypoint_times'])
+    way = np.array(result.trajectory['waypoints'])
+    t = np.array(result.trajectory['t'])
+    reference = _hermite_reference(t7m_spline(way, times), t)
+    assert np.allclose(np.array(result.trajectory['velocities'])[:-1], reference[1][:-1],
+                       atol=1e-7)
+    for kind in ('velocity', 'acceleration', 'jerk'):
+        assert np.all(np.array(result.peaks[kind]) <= np.array(result.limits[kind]) * 1.0001)
+    from rpc_planning.core.model.robot import RpcRobot
+    evaluator = T7MEvaluator(RpcRobot.from_config(), way)
+    assert not CompiledEvaluation.supported(evaluator)   # the B-spline kernel does not apply

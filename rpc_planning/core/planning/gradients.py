@@ -90,7 +90,8 @@ class CompiledEvaluation:
         from rpc_planning.core.planning._trajectory_kernel import OBJECTIVE_CODES
         return (evaluator.robot.dynamics.closed_form and dynamics._numba_kernel() is not None
                 and evaluator.objective_name in OBJECTIVE_CODES
-                and all(type(c) is JointSpaceCollision for c in evaluator.collision_checks))
+                and all(type(c) is JointSpaceCollision for c in evaluator.collision_checks)
+                and getattr(evaluator, 'compiled_kernel', True))
 
     def __call__(self, h, n_samples=None):
         """

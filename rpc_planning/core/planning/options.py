@@ -19,6 +19,7 @@ from rpc_planning.core.planning.evaluator import OBJECTIVES
 from rpc_planning.core.planning.optim import ALGORITHMS, TOL_COV, TOL_FP
 
 DEGREES = (5, 7)   # B-spline degrees: 5 (Gasparetto-Zanotto), 7 (Liu et al.), section 5.2
+TRAJECTORY_TYPES = ('bspline', 't7m')   # T5/T7 (section 5.2) and T7M (section 6.3.2)
 _UNSET: Any = object()
 
 
@@ -125,6 +126,10 @@ class PlanOptions:
                             str, 'sections 2.7.3-2.7.5; docs/trajectory.md', choices=ALGORITHMS)
     degree: int = option(5, 'B-spline degree (5: Gasparetto-Zanotto, 7: Liu et al.)', int,
                          'section 5.2', choices=DEGREES)
+    trajectory_type: str = option('bspline', 'bspline (T5/T7 of the thesis, degree from '
+                                  '`degree`) or t7m (Missiaggia/Simon C3 septic spline, '
+                                  'degree 7; core/planning/t7m.py)', str,
+                                  'sections 5.2, 6.3.2', choices=TRAJECTORY_TYPES, node=False)
     objective: str = option('force', 'force, force_inertial, time, time_jerk or '
                             'force_thesis_code (Table 6.19 reconstruction)', str,
                             'Eq. 5.45 with Eq. 5.50', choices=OBJECTIVES)

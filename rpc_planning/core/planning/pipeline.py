@@ -25,6 +25,7 @@ from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.path_search import check_waypoints, plan_waypoint_path
 from rpc_planning.core.planning.regions import JointSpaceCollision
 from rpc_planning.core.planning.result import STATUS_FAILURES, Failure, PlanResult
+from rpc_planning.core.planning.t7m import T7MEvaluator
 from rpc_planning.core.planning.validity import ValidityChecker
 from rpc_planning.core.planning.waypoints import resolve_from, resolve_waypoints
 
@@ -240,10 +241,10 @@ def _optimise(context, inflate):
     robot, options = context.robot, context.options
     checks = [JointSpaceCollision(robot, o, inflate=inflate) for o in context.obstacles
               if _has_sector(o)]
-    evaluator = TrajectoryEvaluator(robot, context.waypoints, degree=options.degree,
-                                    objective=options.objective, n_samples=options.n_samples,
-                                    collision_checks=checks,
-                                    start_derivatives=context.start_derivatives)
+    kind = T7MEvaluator if options.trajectory_type == 't7m' else TrajectoryEvaluator
+    evaluator = kind(robot, context.waypoints, degree=options.degree,
+                     objective=options.objective, n_samples=options.n_samples,
+                     collision_checks=checks, start_derivatives=context.start_derivatives)
     if options.intervals is not None:
         return _fixed_timing(context, evaluator)
     bounds = evaluator.interval_bounds()
