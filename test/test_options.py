@@ -128,9 +128,10 @@ def test_node_declares_what_the_dataclasses_say():
                 assert (ranges[0].from_value, ranges[0].to_value) == (low, spec.maximum)
                 assert described.type == (ParameterType.PARAMETER_DOUBLE if spec.kind is float
                                           else ParameterType.PARAMETER_INTEGER)
-        # The node's parameters give plan() its defaults, except the node's own time budget.
+        # The node's parameters give plan() its defaults, except the node's own time budget
+        # (request-only options are not node parameters).
         expected = {k: v for k, v in RELEASED_DEFAULTS.items()
-                    if v is not None and k != 'path_only'}
+                    if v is not None and k not in ('path_only', 'trajectory_type')}
         assert node.options() == dict(expected, time_budget_s=30.0)
     finally:
         node.destroy_node()
