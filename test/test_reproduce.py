@@ -16,7 +16,10 @@ import thesis_analysis as ta  # noqa: E402
 from rpc_planning.core.planning.t7m import t7m_spline  # noqa: E402
 from rpc_planning.core.planning.thesis_code import THESIS_CODE_LOADS  # noqa: E402
 
-REDUCED = ('table_6_16', 'case3', 'd1d2', 'g4')
+# Sections that depend on the spline, the model and the thesis' numbers only, not on the
+# planner's search (a planner change must not make this test stale): Tables 6.16, 6.19
+# (torques of joints 4-5), 6.10, the d1/d2 convention and g7.
+REDUCED = ('table_6_16', 'joint45', 'case3', 'd1d2', 'g4')
 
 
 def _run(*args, cwd=ROOT):
