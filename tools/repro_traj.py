@@ -211,22 +211,26 @@ def section_joint45(ctx):
 def section_optimised(ctx):
     req = ta.load_scenario('t5_roundtrip')
     out = ['Our optimiser on `t5_roundtrip` with the printed model (`objective: force`, '
-           'Eq. 5.45 with gravity) and with `force_thesis_code`, seed 0:', '',
-           '| objective | algorithm | status | objective value | T [s] | peak velocity | '
-           'peak torque |', '|---|---|---|---|---|---|---|']
+           'Eq. 5.45 with gravity) and with `force_thesis_code`, seed 0; "difference" is '
+           'ours against the Table 6.19 row of the same algorithm (objective, T):', '',
+           '| objective | algorithm | status | objective value | T [s] | difference | '
+           'peak velocity | peak torque |', '|---|---|---|---|---|---|---|---|']
     for objective in ('force', 'force_thesis_code'):
         for alg in ROWS:
             r = copy.deepcopy(req)
             r['options'].update(algorithm=alg, objective=objective, seed=0)
             res = plan(r, ctx.robot)
             if not res.ok:
-                out.append(f'| {objective} | {alg} | {res.status.name} | | | | |')
+                out.append(f'| {objective} | {alg} | {res.status.name} | | | | | |')
                 continue
-            out.append(f'| {objective} | {alg} | OK | {res.objective["value"]:.5g} | '
-                       f'{res.trajectory["motion_time_s"]:.3f} | {fmt(res.peaks["velocity"])} | '
-                       f'{fmt(res.peaks["torque"])} |')
+            ref = ta.TABLE_6_19[alg]
+            value, duration = res.objective['value'], res.trajectory['motion_time_s']
+            out.append(f'| {objective} | {alg} | OK | {value:.5g} | {duration:.3f} | '
+                       f'{100 * (value / ref["objective"] - 1):+.1f} %, '
+                       f'{100 * (duration / ref["time"] - 1):+.1f} % | '
+                       f'{fmt(res.peaks["velocity"])} | {fmt(res.peaks["torque"])} |')
     for alg, ref in ta.TABLE_6_19.items():
-        out.append(f'| Table 6.19 | {alg} | | {ref["objective"]:.5g} | {ref["time"]} | '
+        out.append(f'| Table 6.19 | {alg} | | {ref["objective"]:.5g} | {ref["time"]} | | '
                    f'{fmt(ref["velocity"])} | {fmt(ref["torque"])} |')
     return out
 
