@@ -165,8 +165,21 @@ def zigzag(n=64, radius=0.012):
 
 
 def test_budget_holds_in_the_path_stage(robot, monkeypatch):
-    """The 64-waypoint zigzag at R = 0.012 with a 5 s budget ran for 18-46 s."""
-    monkeypatch.setattr(budget, 'clock', SteppingClock(0.01))   # 500 readings = 5 s
+    """
+    The 64-waypoint zigzag at R = 0.012 with a 5 s budget ran for 18-46 s.
+
+    The path stage polls the deadline (every FCL call and every validity kernel call); from
+    its start on, every reading is 10 s later. (A fixed step per reading made the test
+    count the polls: the batched segment checks of issue 12 need fewer than 500 here.)
+    """
+    clock = SteppingClock(0.0)
+    monkeypatch.setattr(budget, 'clock', clock)
+    original = pipeline.plan_waypoint_path
+
+    def slow_path_stage(*args, **kwargs):
+        clock.step = 10.0
+        return original(*args, **kwargs)
+    monkeypatch.setattr(pipeline, 'plan_waypoint_path', slow_path_stage)
     result = plan(zigzag(), robot)
     assert result.status is Status.TIMED_OUT
     assert 'planning_time_budget of 5 s spent in the path stage' in result.message

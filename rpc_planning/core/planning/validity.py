@@ -20,6 +20,7 @@ kernel (sampling, IK, bounds, conservative advancement) and FCL for what it leav
 import numpy as np
 
 from rpc_planning.core.model.kinematics import REVOLUTE
+from rpc_planning.core.planning import budget
 from rpc_planning.core.planning._validity_kernel import BOX, CYLINDER, SPHERE, \
     check_segments, link_frames, lower_bounds, outermost_blocked
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, LINK_NAMES, CollisionModel
@@ -139,6 +140,7 @@ class ValidityChecker:
         The kernel refines a pair's bound (prism, then capsule against the solid) only while
         it is below ``margin`` (the checker's by default): enough for a verdict.
         """
+        budget.check('the collision checks')     # every kernel call polls the deadline
         out = np.empty((rots.shape[1], len(self.capsules), len(self.obstacles)))
         lower_bounds(rots, poss, self._frames, self.offsets, self._halves, self._radii,
                      self._sections, self.centres, self.bounds, self.kinds, self.extents,
@@ -152,6 +154,7 @@ class ValidityChecker:
         Returns status (K,): 0 valid, 1 refuted, 2 FCL needed at the returned
         configurations (m, 5), whose segments are the returned indices (m,).
         """
+        budget.check('the collision checks')
         return check_segments(
             np.ascontiguousarray(starts, dtype=float), np.ascontiguousarray(ends, dtype=float),
             float(spacing or self.resolution), self._ik_params, WORKSPACE_BOX,
@@ -165,6 +168,7 @@ class ValidityChecker:
 
         -1 where none is; see ``_validity_kernel.outermost_blocked`` (the detour map).
         """
+        budget.check('the collision checks')
         return outermost_blocked(
             np.ascontiguousarray(grid, dtype=float), self._ik_params, WORKSPACE_BOX,
             self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
