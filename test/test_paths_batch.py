@@ -123,3 +123,38 @@ def test_detour_and_tighten_give_valid_shorter_paths(robot, rng):
             assert dense_check(robot, obstacles, short) >= 0
             assert np.linalg.norm(np.diff(short, axis=0), axis=1).sum() <= \
                 np.linalg.norm(np.diff(path, axis=0), axis=1).sum() + 1e-12
+
+
+def test_detour_map_rows_match_the_geometry(robot, rng):
+    """
+    The detour map's rows (outermost_blocked) agree with the bounds, the reach and FCL.
+
+    The point it names is blocked by the bounds; every point beyond it up to the first one
+    out of reach is in reach and free by FCL (also those it skips by conservative
+    advancement); and that one is out of reach.
+    """
+    blocked = 0
+    for _ in range(6):
+        obstacles = [obstacle_from_dict(e, i) for i, e in
+                     enumerate(random_obstacles(rng, 3, CENTRES))]
+        checker = ValidityChecker(robot, obstacles)
+        model = CollisionModel(robot, obstacles)
+        # Rows from near the obstacles outwards, in random directions (as the map's).
+        bases = np.array(CENTRES)[rng.integers(len(CENTRES), size=(4, 5))]
+        rows = (bases[:, :, None] + rng.normal(0, 0.05, (4, 5, 1, 3)) +
+                np.linspace(0, 0.35, 9)[:, None] * rng.normal(0, 1, (4, 5, 1, 3)))
+        last, outer = checker.outermost_blocked(rows)
+        for d, s in np.ndindex(last.shape):
+            points = rows[d, s]
+            q = checker.ik(points)
+            reach = checker.inside_box(points) & robot.within_limits(q)
+            if last[d, s] >= 0:
+                k = last[d, s]
+                rots, poss = checker.frames(q[k:k + 1])
+                assert reach[k] and checker._lower_bounds(rots, poss).min() < 0
+                blocked += 1
+            free = np.arange(last[d, s] + 1, outer[d, s])
+            assert reach[free].all()
+            assert (model.clearance(q[free]) >= 0).all() if len(free) else True
+            assert outer[d, s] == len(points) or not reach[outer[d, s]]
+    assert blocked > 10, blocked
