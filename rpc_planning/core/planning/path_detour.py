@@ -1,5 +1,5 @@
 """
-Detour search: a short valid path through one via point, then pulled in (issue 12).
+Detour search: a short valid path through one or two via points, then pulled in (issue 12).
 
 Beyond the thesis. For a leg a -> b whose straight segment is not valid, a map of blocked
 tool-tip points is made around the segment: at fractions ``FRACTIONS`` of it, offsets
@@ -9,7 +9,8 @@ a via point needs for both of its segments to clear the map (:func:`via_candidat
 shortest ``TRIES`` candidates are checked under the full validity rule (both segments of
 every candidate at once, ``validity_batch.first_valid_group``: most are settled by the
 bounds, FCL runs only up to the first valid one). The map sees the tool-tip lines only;
-the full check also covers the joint-space interpolation.
+the full check also covers the joint-space interpolation. When no single via point does,
+two are tried (:func:`detour`).
 
 :func:`tighten` then shortens a valid path (this detour, a stepping or an OMPL path) under
 the same rule: each interior vertex is pulled towards the chord of its neighbours as far as
@@ -68,9 +69,10 @@ def via_candidates(checker, a, b):
     direction and s_v, give the candidates. Points out of reach (outside the box or the
     joint limits) beyond the blocked ones bound the offset from above in the same way: u(s),
     halfway to the first of them, gives o <= min over s of u(s) s_v / s; a candidate whose
-    interval is empty is dropped. (Near the box's top and the limits of d2 and d3 this
-    removes most failed candidates.) The map sees the tool-tip lines only, not the
-    joint-space interpolation, so every candidate is still checked in full.
+    interval is empty is dropped (on bench_paths.py's blocked legs, most of the first
+    candidates that failed did so on the joint limits before). The map sees the tool-tip
+    lines only, not the joint-space interpolation, so every candidate is still checked in
+    full.
 
     Returns
     -------
