@@ -11,7 +11,7 @@ apart for the tool tip, the wrist and the arm (measured by forward kinematics).
 """
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings, strategies as st
+from hypothesis import HealthCheck, event, example, given, settings, strategies as st
 
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.path import plan_path
@@ -372,6 +372,8 @@ def test_many_waypoints_and_64_obstacles_near_base_and_edges(robot):
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2 ** 31 - 1), n_obstacles=st.integers(1, 6))
+@example(seed=2978, n_obstacles=4)     # sampled-valid segments that grazed between samples
+@example(seed=61, n_obstacles=4)       # (validity_batch.continuous_valid)
 def test_random_multi_obstacle_scenes_give_valid_paths_or_clear_refusals(robot, seed,
                                                                           n_obstacles):
     rng = np.random.default_rng(seed)

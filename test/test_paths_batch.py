@@ -10,9 +10,9 @@ import numpy as np
 
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.path_detour import detour, tighten
-from rpc_planning.core.planning.validity import WORKSPACE_BOX, ValidityChecker
-from rpc_planning.core.planning.validity_batch import first_valid_group, path_clearances, \
-    segment_clearances, segments_valid
+from rpc_planning.core.planning.validity import LEVERS, WORKSPACE_BOX, ValidityChecker
+from rpc_planning.core.planning.validity_batch import continuous_valid, first_valid_group, \
+    path_clearances, segment_clearances, segments_valid
 from test_paths import dense_check, random_obstacles
 
 CENTRES = [np.array([0.0, 0.35, 0.45]), np.array([0.2, 0.3, 0.35]),
@@ -158,3 +158,27 @@ def test_detour_map_rows_match_the_geometry(robot, rng):
             assert (model.clearance(q[free]) >= 0).all() if len(free) else True
             assert outer[d, s] == len(points) or not reach[outer[d, s]]
     assert blocked > 10, blocked
+
+
+def test_continuous_verdicts_hold_between_the_samples(robot, rng):
+    """A segment continuous_valid accepts is clear at 0.5 mm too; sampled-valid ones may not be."""
+    accepted = 0
+    for _ in range(8):
+        obstacles = [obstacle_from_dict(e, i) for i, e in
+                     enumerate(random_obstacles(rng, 4, CENTRES))]
+        checker = ValidityChecker(robot, obstacles)
+        model = CollisionModel(robot, obstacles)
+        for _ in range(6):
+            centre = CENTRES[rng.integers(len(CENTRES))]
+            a, b = centre + rng.normal(0, 0.08, (2, 3))
+            if not checker.segment_valid(a, b) or not continuous_valid(checker, a, b):
+                continue
+            accepted += 1
+            s = np.linspace(0, 1, int(np.ceil(np.linalg.norm(b - a) / 5e-4)) + 1)[:, None]
+            q = robot.inverse_kinematics(a + s * (b - a), check=False)
+            q_a, q_b = q[0], q[-1]
+            travel = np.abs(q_b - q_a) @ LEVERS
+            t = np.linspace(0, 1, int(np.ceil(travel / 5e-4)) + 1)[:, None]
+            dense = np.concatenate([q, q_a + t * (q_b - q_a)])
+            assert model.clearance(dense).min() >= -1e-9
+    assert accepted > 10, accepted

@@ -28,7 +28,7 @@ from rpc_planning.core.planning.path_detour import detour, tighten
 from rpc_planning.core.planning.path_fallback import FALLBACK_BUDGET_S, FALLBACK_PLANNER, \
     LegResult, ompl_path, ompl_simplify, plan_joint_leg, shortcut
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.validity_batch import path_clearances
+from rpc_planning.core.planning.validity_batch import continuous_valid, path_clearances
 from rpc_planning.core.planning.waypoint_verdicts import check_waypoints  # noqa: F401
 
 MAX_STEPS = 60          # as path.MAX_STEPS: steps of the stepping search per leg
@@ -218,7 +218,7 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
     timing = {'straight_s': 0.0, 'detour_s': 0.0, 'stepping_s': 0.0, 'fallback_s': 0.0,
               'smoothing_s': 0.0}
     t0 = time.perf_counter()
-    straight = checker.segment_valid(start, goal)
+    straight = checker.segment_valid(start, goal) and continuous_valid(checker, start, goal)
     if straight and checker.segment_compatible(start, goal):
         timing['straight_s'] = time.perf_counter() - t0
         pts = np.array([start, goal])
@@ -278,10 +278,15 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
                           checker.segment_compatible(a, b))
     if method.startswith('ompl') and len(points) > 2:
         points = ompl_simplify(checker, points)    # the fallback planner's own simplifier
+    versions = [points]
     if len(points) > 2 and not checker.joint_ranges:
         # With path_only the geometry alone judges: pull the vertices in (path_detour). A
         # full plan keeps the thesis-compatible path (the trajectory stage's ranges).
-        points = tighten(checker, points)
+        versions.insert(0, tighten(checker, points))
+    # The first version clear between the samples too (validity_batch.continuous_valid):
+    # a pulled-in or simplified segment can graze an obstacle between two samples.
+    points = next((v for v in versions + [raw] if all(
+        continuous_valid(checker, p, q) for p, q in zip(v[:-1], v[1:]))), versions[0])
     timing['smoothing_s'] = time.perf_counter() - t0
     return LegResult(Status.OK, f'{len(points) - 2} intermediate points ({method})', points,
                      method, timing, raw, steps, evaluations, backtracks)

@@ -17,7 +17,7 @@ test_paths.py checks that.
 """
 import numpy as np
 
-from rpc_planning.core.planning.validity import LEVERS
+from rpc_planning.core.planning.validity import LEVERS, RESOLUTION
 
 
 def segments_valid(checker, starts, ends, first_only=False, coarse=None):
@@ -173,3 +173,56 @@ def path_clearances(checker, nodes, joint=False, n=11, q_nodes=None):
     sizes = [1] * len(nodes) + [q.shape[1]] * len(q)
     values = checker.group_clearances(np.concatenate([q_nodes, q.reshape(-1, 5)]), sizes)
     return [float(c) for c in values[:len(nodes)]], [float(c) for c in values[len(nodes):]]
+
+
+def _clearance_floor(checker, q):
+    """Lower bounds (n,) of the clearance of configurations, exact by FCL where below 0."""
+    rots, poss = checker.frames(q)
+    bound = checker._lower_bounds(rots, poss, RESOLUTION).reshape(len(q), -1)
+    low = bound.min(axis=1)
+    for n in np.flatnonzero(low < checker.margin):
+        low[n] = checker._exact_clearance(bound[n], rots[:, n], poss[:, n])
+    return low
+
+
+def continuous_valid(checker, a, b, floor=1e-6):
+    """
+    Check a valid segment between its samples: True when no link can touch there.
+
+    The rule checks samples at most ``RESOLUTION`` apart. Between two samples with
+    clearances c_i and c_j (beyond the margin) every configuration is clear when
+    c_i + c_j >= the largest link-point motion between them (``LEVERS``: clearance is
+    1-Lipschitz in it). Intervals where that fails are halved, level by level (the
+    midpoints of the tool-tip line solved by IK, of the joint-space line interpolated),
+    until they hold, a midpoint is not clear (False), or the motion is below ``floor``
+    (m). Bounds first, FCL only where a bound is below the margin.
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not checker.obstacles:
+        return True
+    q_a, q_b = checker.ik(np.array([a, b]))
+    lines = [(checker.ik(a + checker._samples(np.linalg.norm(b - a)) * (b - a)), True),
+             (checker.joint_samples(q_a, q_b), False)]
+    for q, cartesian in lines:
+        s = np.linspace(0.0, 1.0, len(q))
+        low = _clearance_floor(checker, q) - checker.margin
+        left, right = s[:-1], s[1:]
+        q_left, q_right, c_left, c_right = q[:-1], q[1:], low[:-1], low[1:]
+        while len(left):
+            moved = np.abs(q_right - q_left) @ LEVERS
+            open_ = (c_left + c_right < moved) & (moved > floor)
+            if not open_.any():
+                break
+            left, right = left[open_], right[open_]
+            q_left, q_right = q_left[open_], q_right[open_]
+            c_left, c_right = c_left[open_], c_right[open_]
+            mid = 0.5 * (left + right)
+            q_mid = checker.ik(a + mid[:, None] * (b - a)) if cartesian else \
+                q_a + mid[:, None] * (q_b - q_a)
+            c_mid = _clearance_floor(checker, q_mid) - checker.margin
+            if (c_mid < 0).any():
+                return False
+            left, right = np.concatenate([left, mid]), np.concatenate([mid, right])
+            q_left, q_right = np.concatenate([q_left, q_mid]), np.concatenate([q_mid, q_right])
+            c_left, c_right = np.concatenate([c_left, c_mid]), np.concatenate([c_mid, c_right])
+    return True
