@@ -196,6 +196,11 @@ def continuous_valid(checker, a, b, floor=1e-6):
     midpoints of the tool-tip line solved by IK, of the joint-space line interpolated),
     until they hold, a midpoint is not clear (False), or the motion is below ``floor``
     (m). Bounds first, FCL only where a bound is below the margin.
+
+    Along the tool-tip line the configurations are not on a line: theta1 and d2 change
+    monotonically, d3 (the distance from the base axis) need not, so its part of the motion
+    is bounded by the horizontal distance of the two tool-tip points (d3 is 1-Lipschitz in
+    it), which makes the motion to and from any point between at most the bound used.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if not checker.obstacles:
@@ -203,13 +208,17 @@ def continuous_valid(checker, a, b, floor=1e-6):
     q_a, q_b = checker.ik(np.array([a, b]))
     lines = [(checker.ik(a + checker._samples(np.linalg.norm(b - a)) * (b - a)), True),
              (checker.joint_samples(q_a, q_b), False)]
+    levers = LEVERS.copy()
+    levers[2] = 0.0                     # tool-tip line: d3's part by the horizontal distance
+    horizontal = float(np.hypot(*(b - a)[:2]))
     for q, cartesian in lines:
         s = np.linspace(0.0, 1.0, len(q))
         low = _clearance_floor(checker, q) - checker.margin
         left, right = s[:-1], s[1:]
         q_left, q_right, c_left, c_right = q[:-1], q[1:], low[:-1], low[1:]
         while len(left):
-            moved = np.abs(q_right - q_left) @ LEVERS
+            moved = np.abs(q_right - q_left) @ levers + (right - left) * horizontal * \
+                LEVERS[2] if cartesian else np.abs(q_right - q_left) @ LEVERS
             open_ = (c_left + c_right < moved) & (moved > floor)
             if not open_.any():
                 break
