@@ -33,6 +33,10 @@ from rpc_planning.core.planning.waypoint_verdicts import check_waypoints  # noqa
 
 MAX_STEPS = 60          # as path.MAX_STEPS: steps of the stepping search per leg
 MAX_BACKTRACKS = 4      # dead ends before the search hands over to the fallback
+# The fallback's time per leg without a request budget. RRTConnect returns as soon as it
+# has a path, so only the legs it finds hard take longer than FALLBACK_BUDGET_S: the narrow
+# passage of bench_paths.py's random_179 takes it 1-3 s.
+UNBOUNDED_FALLBACK_S = 3 * FALLBACK_BUDGET_S
 
 
 class _Tabu:
@@ -315,7 +319,7 @@ def plan_waypoint_path(robot, checker, waypoints, q_way, obstacles, options,
         The request's obstacles.
     options : dict
         ``step_radius``, ``d_rel``, ``seed`` and ``time_budget_s`` (the fallback's time per
-        leg; FALLBACK_BUDGET_S = 1 s without it).
+        leg; UNBOUNDED_FALLBACK_S = 3 s without it).
     should_stop : callable, optional
         Polled once per step; True cancels.
 
@@ -330,7 +334,7 @@ def plan_waypoint_path(robot, checker, waypoints, q_way, obstacles, options,
 
     """
     # The request's time budget, when it has one, is also the fallback's (per leg).
-    budget = float(options.get('time_budget_s') or FALLBACK_BUDGET_S)
+    budget = float(options.get('time_budget_s') or UNBOUNDED_FALLBACK_S)
     timing = {'straight_s': 0.0, 'detour_s': 0.0, 'stepping_s': 0.0, 'fallback_s': 0.0,
               'smoothing_s': 0.0}
     joint = 'cartesian' not in waypoints
