@@ -183,6 +183,12 @@ def test_budget_holds_in_the_path_stage(robot, monkeypatch):
     result = plan(zigzag(), robot)
     assert result.status is Status.TIMED_OUT
     assert 'planning_time_budget of 5 s spent in the path stage' in result.message
+    # 500 readings: the path stage completes and the budget ends inside one SLSQP run of the
+    # trajectory stage (its 63 intervals took 10 s per run, and SLSQP did not read the clock).
+    monkeypatch.setattr(budget, 'clock', SteppingClock(0.01))
+    result = plan(zigzag(), robot)
+    assert result.status is Status.TIMED_OUT
+    assert 'planning_time_budget of 5 s spent in the trajectory stage' in result.message
 
 
 def test_path_point_cap(robot, monkeypatch):
@@ -266,4 +272,16 @@ def test_plan_queue_bounded_and_cancellable():
     release.set()
     assert wait_for(lambda: newer.done.is_set())
     assert ran == ['a', 'b', 'c', 'b2']                # run() sees the cancel flags
+    # A queued job can be taken out before it starts (the node reports it CANCELED at once);
+    # a running one cannot.
+    release.clear()
+    ran.clear()
+    first, queued = Job('a'), Job('e')
+    assert queue.submit(first, 'a') and wait_for(lambda: ran == ['a'])
+    assert queue.submit(queued, 'e')
+    assert queue.withdraw(queued) and queue.find('e') is None
+    assert not queue.withdraw(queued) and not queue.withdraw(first)
+    release.set()
+    assert wait_for(lambda: first.done.is_set())
+    assert ran == ['a']                                # the withdrawn job never ran
     queue.close()
