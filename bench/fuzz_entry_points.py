@@ -162,15 +162,19 @@ def _save(path, stats, current):
     os.replace(path + '.tmp', path)
 
 
-def supervised(entry, cases, seed, log_every=100, out=None):
+def supervised(entry, cases, seed, log_every=100, out=None, resume=None):
     """
     Run :func:`fuzz` in child processes: a child that dies is a crash at its current case.
 
-    Returns the summary over all cases, with the wall time of the whole run.
+    ``resume``: the statistics of a run that stopped (a worker's state file), to go on from
+    its next case. Returns the summary over all cases, with the wall time of the whole run.
     """
     started = time.monotonic()
     state_path = os.path.join(tempfile.mkdtemp(prefix='fuzz_'), f'{entry}.json')
     stats = Stats(entry)
+    if resume:
+        with open(resume, encoding='utf-8') as stream:
+            stats = Stats(entry, json.load(stream)['stats'])
     while stats.cases < cases:
         _save(state_path, stats, current=None)
         done_before = stats.cases
@@ -208,6 +212,7 @@ def main(argv=None):
     parser.add_argument('--case', type=int, help='replay this one case, in this process')
     parser.add_argument('--out', help='the summaries as JSON')
     parser.add_argument('--log-every', type=int, default=100)
+    parser.add_argument('--resume', help='go on from the state file of a stopped run')
     parser.add_argument('--first', type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument('--worker', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -221,7 +226,7 @@ def main(argv=None):
         results = [fuzz(e, 1, args.seed, 0, first=args.case) for e in entries]
     else:
         results = [supervised(e, args.cases, args.seed, args.log_every,
-                              f'{args.out}.{e}.partial' if args.out else None)
+                              f'{args.out}.{e}.partial' if args.out else None, args.resume)
                    for e in entries]
     for r in results:
         print(json.dumps({k: v for k, v in r.items() if k != 'examples'}))

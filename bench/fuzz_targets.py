@@ -185,7 +185,8 @@ def run_plan_request(h, rng, k, stats):
     _classify_late(stats, k, elapsed, budget, cpu_past, detail)
     obstacles = []
     if h.trajectories[n_traj:]:
-        obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request['obstacles'])]
+        obstacles = [obstacle_from_dict(o, i) for i, o in
+                     enumerate(request.get('obstacles') or [])]   # optional in a request
     _check_new_trajectories(h, n_traj, obstacles, k, stats,
                             json.dumps(request.get('options'))[:300])
 

@@ -158,8 +158,10 @@ def test_node_logs_rejection_and_keeps_holding(loop):
     # process) the message published before the match never reached the robot in 30 s.
     assert wait_for(lambda: loop.raw_pub.get_subscription_count() >= 2, 60)
     loop.raw_pub.publish(traj([0.0, 0.2, 0.1]))
-    assert wait_for(lambda: len(robot_node.rejections) > n, 60)
-    assert 'strictly increase' in robot_node.rejections[-1]
+    # This message's refusal: a stale latched trajectory of an earlier module can be refused
+    # meanwhile ("header stamp is 31.7 s in the past", once under the loop).
+    assert wait_for(lambda: any('strictly increase' in r for r in robot_node.rejections[n:]),
+                    60)
     assert robot_node.active is None
 
 

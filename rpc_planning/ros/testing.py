@@ -113,12 +113,13 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
-def publish_scene(harness, scenario, planner=None, ns='scene'):
+def publish_scene(harness, scenario, planner=None, ns='scene', timeout=60.0):
     """
     Publish a scenario's obstacles (replacing the old set) and waypoints.
 
     With the in-process ``planner``, wait until it has handled both messages and holds
-    exactly them (a condition, not a sleep).
+    exactly them (a condition, not a sleep; up to ``timeout``: 30 s ran out once in the
+    node-test loop, after the wire-fuzz rounds).
     """
     markers = obstacles_to_markers(scenario.get('obstacles', []), ns=ns)
     markers.markers.insert(0, Marker(action=Marker.DELETEALL))
@@ -135,7 +136,7 @@ def publish_scene(harness, scenario, planner=None, ns='scene'):
                 want.shape and np.allclose(got['cartesian'], want) and
                 len(planner.obstacles) == len(scenario.get('obstacles', [])) and
                 not planner.unreadable and planner.inputs_handled >= handled + 2)
-    assert wait_for(arrived, 30), 'the planner did not receive the scene'
+    assert wait_for(arrived, timeout), 'the planner did not receive the scene'
     return True
 
 
