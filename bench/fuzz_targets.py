@@ -39,6 +39,28 @@ def fuzz_domain():
     return (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 23) % 101 + 1
 
 
+def _init_without_discovery(context):
+    """
+    Initialise ``context`` in :func:`fuzz_domain` with automatic discovery OFF.
+
+    The nodes under fuzz are driven through their callbacks and need no transport. With
+    discovery on, the fuzz nodes of a test run beside a long run (in the same domain) reached
+    it: its planner spent 1.3 s of CPU past a deadline receiving another fuzz process' mock
+    robot's joint_states at 1000 times real time (``plan_request`` #934, answered after 26 s).
+    rcl reads the variable when a context is initialised.
+    """
+    import rclpy
+    old = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
+    try:
+        rclpy.init(context=context, domain_id=fuzz_domain())
+    finally:
+        if old is None:
+            os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE')
+        else:
+            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = old
+
+
 class CallbackCrash(Exception):
     """An exception escaped a node callback (under an executor: the node stops spinning)."""
 
@@ -58,7 +80,7 @@ class PlannerUnderTest:
         from rclpy.parameter import Parameter
         from rpc_planning.ros.planner_node import PlannerNode
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=fuzz_domain())
+        _init_without_discovery(self.context)
         # The constructor warms every kernel up (a deployed node does so before "ready").
         self.node = PlannerNode(context=self.context, parameter_overrides=[
             Parameter('planning_time_budget', value=float(budget_s)),
@@ -269,7 +291,7 @@ class RobotUnderTest:
         from rpc_planning.ros.conversions import trajectory_message
         from rpc_planning.ros.mock_robot_node import MockRobotNode
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=fuzz_domain())
+        _init_without_discovery(self.context)
         self.node = MockRobotNode(context=self.context, parameter_overrides=[
             Parameter('time_scale', value=1000.0)])
         robot = self.node.robot
