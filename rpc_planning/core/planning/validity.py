@@ -10,16 +10,18 @@ limits and clear. A segment is valid when its samples, no farther apart than ``r
 end configurations, are all valid.
 
 The thesis regions (Eq. 5.8) are not part of this rule: they are the stepping heuristic of
-``path.plan_path``. Cost: each link is bounded by a capsule and each obstacle by its
-circumscribed sphere; FCL distances are computed only for the pairs whose bound is below the
-margin, so a check far from every obstacle is pure NumPy.
+``path.plan_path``. Cost: each link is bounded by a capsule (and, with a vertical or
+horizontal axis, a prism) and each obstacle by its circumscribed sphere and its own solid
+(``_validity_kernel``); FCL distances are computed only for the pairs whose bound is below the
+margin, so a check far from every obstacle needs none. Segments are checked by one compiled
+kernel (sampling, IK, bounds, conservative advancement) and FCL for what it leaves open
+(``validity_batch``).
 """
 import numpy as np
 
-from rpc_planning.core.errors import Status
-
 from rpc_planning.core.model.kinematics import REVOLUTE
-from rpc_planning.core.planning._validity_kernel import link_frames, lower_bounds
+from rpc_planning.core.planning._validity_kernel import BOX, CYLINDER, SPHERE, \
+    check_segments, link_frames, lower_bounds, outermost_blocked
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, LINK_NAMES, CollisionModel
 from rpc_planning.core.thesis_tables import thesis_tables
 
@@ -91,9 +93,18 @@ class ValidityChecker:
         self.bounds = np.array([o.size[0] / 2 if o.kind == 'sphere' else
                                 np.hypot(o.size[0] / 2, o.size[2] / 2) if o.kind == 'cylinder'
                                 else np.linalg.norm(o.size) / 2 for o in self.obstacles])
+        self.kinds = np.array([{'sphere': SPHERE, 'cylinder': CYLINDER}.get(o.kind, BOX)
+                               for o in self.obstacles], dtype=np.int64)
+        self.extents = np.array([o.size / 2 for o in self.obstacles]).reshape(-1, 3)
         self._frames = np.array([i for i, _, _ in self.capsules])
         self._halves = np.array([h for _, h, _ in self.capsules], dtype=float)
         self._radii = np.array([r for _, _, r in self.capsules], dtype=float)
+        # Half extents of each link's section across its axis (0: a sphere, no prism).
+        self._sections = np.array([(0.0, 0.0) if LINK_GEOMETRY[i][0] == 'sphere' else
+                                   np.asarray(LINK_GEOMETRY[i][1][:2]) / 2
+                                   if LINK_GEOMETRY[i][0] == 'box' else
+                                   (LINK_GEOMETRY[i][1][0],) * 2 for i, _, _ in self.capsules],
+                                  dtype=float)
         # F_0 = identity, then RpcRobot's fixed transforms F_1 .. F_4 (see its joint_frames).
         fixed = [(np.eye(3), np.zeros(3))] + list(robot.fixed_transforms[:4])
         self._fixed_rot = np.array([f[0] for f in fixed], dtype=float)
@@ -103,6 +114,8 @@ class ValidityChecker:
                                                   else tool_angles, float), (2,))
         self._d5_sin = robot.d5 * np.sin(self._angles[0])
         self._d5_cos = robot.d5 * np.cos(self._angles[0])
+        self._ik_params = np.array([robot.d1, robot.d4, self._d5_sin, self._d5_cos,
+                                    *self._angles])
         self.fcl_calls = 0
         self.joint_ranges = []
 
@@ -119,12 +132,44 @@ class ValidityChecker:
         link_frames(q, self._fixed_rot, self._fixed_pos, self._revolute, rots, poss)
         return rots, poss
 
-    def _lower_bounds(self, rots, poss):
-        """Capsule-sphere distance lower bounds, shape (n, n_links, n_obstacles)."""
+    def _lower_bounds(self, rots, poss, margin=None):
+        """
+        Link-obstacle distance lower bounds, shape (n, n_links, n_obstacles), -inf: contact.
+
+        The kernel refines a pair's bound (prism, then capsule against the solid) only while
+        it is below ``margin`` (the checker's by default): enough for a verdict.
+        """
         out = np.empty((rots.shape[1], len(self.capsules), len(self.obstacles)))
         lower_bounds(rots, poss, self._frames, self.offsets, self._halves, self._radii,
-                     self.centres, self.bounds, out)
+                     self._sections, self.centres, self.bounds, self.kinds, self.extents,
+                     self.margin if margin is None else float(margin), out)
         return out
+
+    def bound_segments(self, starts, ends, spacing=None):
+        """
+        Settle tool-tip segments (K, 3) -> (K, 3) by the bounds (``_validity_kernel``).
+
+        Returns status (K,): 0 valid, 1 refuted, 2 FCL needed at the returned
+        configurations (m, 5), whose segments are the returned indices (m,).
+        """
+        return check_segments(
+            np.ascontiguousarray(starts, dtype=float), np.ascontiguousarray(ends, dtype=float),
+            float(spacing or self.resolution), self._ik_params, WORKSPACE_BOX,
+            self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
+            self._revolute, self._frames, self.offsets, self._halves, self._radii,
+            self._sections, self.centres, self.bounds, self.kinds, self.extents)
+
+    def outermost_blocked(self, grid):
+        """
+        Index of the outermost point blocked by the bounds in each row of grid (D, S, O, 3).
+
+        -1 where none is; see ``_validity_kernel.outermost_blocked`` (the detour map).
+        """
+        return outermost_blocked(
+            np.ascontiguousarray(grid, dtype=float), self._ik_params, WORKSPACE_BOX,
+            self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
+            self._revolute, self._frames, self.offsets, self._halves, self._radii,
+            self._sections, self.centres, self.bounds, self.kinds, self.extents)
 
     def clearance(self, q):
         """
@@ -144,10 +189,61 @@ class ValidityChecker:
         q = np.atleast_2d(np.asarray(q, float))
         if not self.obstacles:
             return np.full(len(q), np.inf)
+        return self.group_clearances(q, len(q))
+
+    def group_clearances(self, q, groups):
+        """
+        Compute the exact smallest clearance (m) of each group of configurations.
+
+        Branch and bound over the sample-pairs of each group: FCL pairs by increasing
+        bound, until the next bound exceeds the smallest distance found. The bounds are
+        refined (prism, capsule against the solid) up to an upper estimate of the minima,
+        the FCL distance of each group's lowest pair, so that a vertical tool's pairs with
+        a box or a cylinder, whose prism bound is their distance, need no FCL call.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n, 5)
+            Configurations.
+        groups : int or sequence of int
+            Number of consecutive groups of n / groups configurations each, or the sizes
+            of the consecutive groups (summing to n).
+
+        Returns
+        -------
+        ndarray, shape (number of groups,)
+            Negative = penetration depth.
+
+        """
         rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss).reshape(len(q), -1)
-        return np.array([self._exact_clearance(bound[n], rots[:, n], poss[:, n])
-                         for n in range(len(q))])
+        per_sample = len(self.capsules) * len(self.obstacles)
+        sizes = np.full(groups, len(q) // groups) if np.isscalar(groups) else \
+            np.asarray(groups, int)
+        firsts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        bound = self._lower_bounds(rots, poss).reshape(-1)
+        spans = [slice(f * per_sample, (f + n) * per_sample) for f, n in zip(firsts, sizes)]
+        seeds = [int(np.argmin(bound[span])) for span in spans]
+        best = np.array([self._pair_distance(f, flat, rots, poss, per_sample)
+                         for f, flat in zip(firsts, seeds)])
+        if best.max() > self.margin:
+            bound = self._lower_bounds(rots, poss, best.max()).reshape(-1)
+        for g, span in enumerate(spans):
+            group = bound[span]
+            for flat in np.argsort(group):
+                if group[flat] >= best[g]:
+                    break
+                if flat != seeds[g]:
+                    best[g] = min(best[g], self._pair_distance(firsts[g], int(flat), rots,
+                                                               poss, per_sample))
+        return best
+
+    def _pair_distance(self, first, flat, rots, poss, per_sample):
+        """FCL distance of sample-pair ``flat`` of the group starting at sample ``first``."""
+        self.fcl_calls += 1
+        n, pair = divmod(flat, per_sample)
+        link, obstacle = divmod(pair, len(self.obstacles))
+        return self.collision.pair_distance(link, obstacle, rots[:, first + n],
+                                            poss[:, first + n])
 
     def _exact_clearance(self, bound, rots, poss, best=np.inf, stop_below=-np.inf):
         """
@@ -181,20 +277,13 @@ class ValidityChecker:
         """
         Compute the exact smallest clearance (m) over configurations (n, 5).
 
-        Samples by increasing bound, each exact, until the next sample's bound exceeds the
-        smallest found.
+        FCL pairs of all samples by increasing bound, until the next bound exceeds the
+        smallest distance found (branch and bound over every sample-pair).
         """
         q = np.atleast_2d(np.asarray(q, float))
         if not self.obstacles:
             return np.inf
-        rots, poss = self.frames(q)
-        bound = self._lower_bounds(rots, poss).reshape(len(q), -1)
-        best = np.inf
-        for n in np.argsort(bound.min(axis=1)):
-            if bound[n].min() >= best:
-                break
-            best = self._exact_clearance(bound[n], rots[:, n], poss[:, n], best)
-        return float(best)
+        return float(self.group_clearances(q, 1)[0])
 
     def segment_clearance(self, a, b, n=21):
         """
@@ -228,11 +317,15 @@ class ValidityChecker:
         sub = q[idx]
         rots, poss = self.frames(sub)
         bound = self._lower_bounds(rots, poss).reshape(len(idx), -1)
-        uncertain = np.flatnonzero(bound.min(axis=1) < self.margin)
+        lowest = bound.min(axis=1)
+        contact = lowest == -np.inf        # an axis point inside an obstacle: no FCL needed
+        if stop_early and contact.any():
+            return np.zeros(len(q), bool)
+        uncertain = np.flatnonzero((lowest < self.margin) & ~contact)
         if stop_early:
             uncertain = uncertain[np.argsort(uncertain % 8 != 0, kind='stable')]
         certified = np.zeros(len(idx), bool)
-        valid = np.ones(len(idx), bool)
+        valid = ~contact
         for n in uncertain:
             if certified[n]:
                 continue
@@ -258,9 +351,12 @@ class ValidityChecker:
         if not self.obstacles:
             return None
         rots, poss = self.frames(np.asarray(q, float)[None])
+        bound = self._lower_bounds(rots, poss)[0]
         worst = None
         for j, (i, _, _) in enumerate(self.capsules):
             for k, obs in enumerate(self.obstacles):
+                if bound[j, k] >= 0:       # a bound: this pair cannot penetrate
+                    continue
                 dist = self.collision.pair_distance(j, k, rots[:, 0], poss[:, 0])
                 if dist < 0 and (worst is None or -dist > worst[0]):
                     worst = (-dist, obs.ident, LINK_NAMES[i])
@@ -319,13 +415,8 @@ class ValidityChecker:
         Both the tool-tip segment a-b (m) and the joint-space segment between their
         configurations.
         """
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        points = a + self._samples(np.linalg.norm(b - a)) * (b - a)
-        if not self.inside_box(points).all():
-            return False
-        q_line = self.ik(points)
-        q = np.concatenate([q_line, self.joint_samples(q_line[0], q_line[-1])])
-        return bool(self.configs_valid(q, stop_early=True).all())
+        from rpc_planning.core.planning.validity_batch import segments_valid
+        return bool(segments_valid(self, a, b)[0])
 
     def use_joint_ranges(self, robot, obstacles):
         """
@@ -356,45 +447,3 @@ class ValidityChecker:
     def joint_segment_valid(self, q_a, q_b):
         """Check the joint-space segment q_a-q_b: True when valid at every sample."""
         return bool(self.configs_valid(self.joint_samples(q_a, q_b), stop_early=True).all())
-
-    def path_valid(self, points, joint=False):
-        """Every segment of a path (n, 3) tool-tip points, or (n, 5) configurations."""
-        check = self.joint_segment_valid if joint else self.segment_valid
-        return all(check(a, b) for a, b in zip(points[:-1], points[1:]))
-
-
-def check_waypoints(checker, q_way, points=None):
-    """
-    Refuse waypoints that the links make penetrate an obstacle (the geometric truth).
-
-    Parameters
-    ----------
-    checker : ValidityChecker
-        The validity rule.
-    q_way : ndarray, shape (n, 5)
-        The waypoints' configurations.
-    points : ndarray, shape (n, 3), optional
-        Tool-tip waypoints of a Cartesian request (then also checked against the box).
-
-    Returns
-    -------
-    (Status, str) or None
-        START_IN_COLLISION for waypoint 0, GOAL_IN_COLLISION for the others (naming the
-        waypoint, the obstacle, the link and the depth), INVALID_GOAL outside the workspace
-        box; None when every waypoint is free.
-
-    """
-    for index, q in enumerate(q_way):
-        contact = checker.worst_contact(q)
-        which = 'start' if index == 0 else 'goal' if index == len(q_way) - 1 else \
-            f'waypoint {index}'
-        if contact is not None:
-            depth, ident, link = contact
-            status = Status.START_IN_COLLISION if index == 0 else Status.GOAL_IN_COLLISION
-            return status, (f'the {which} configuration penetrates obstacle {ident!r} with the '
-                            f'{link} link by {depth:.4f} m; move the {which} or the obstacle')
-        if points is not None and index > 0 and not checker.inside_box(points[index])[0]:
-            return Status.INVALID_GOAL, (
-                f'the {which} {np.round(points[index], 4).tolist()} lies outside the workspace '
-                f'box {WORKSPACE_BOX.tolist()} (Eq. 5.3-5.5); move it inside')
-    return None
