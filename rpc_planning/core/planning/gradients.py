@@ -302,6 +302,7 @@ def minimize(problem, bounds, rng, settings):
         starts = _starts(derivatives, lower, upper, rng)[:int(settings.starts or STARTS)]
     best = None
     iterations = 0
+    warm_failed, warm_end = False, None
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
             raise Cancelled()
@@ -314,27 +315,34 @@ def minimize(problem, bounds, rng, settings):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
         if warm is not None:
-            # One cold start as well: the warm start may sit in another island of the
-            # Stribeck rule than the best (and may not lead to a feasible point at all).
+            warm_failed, warm_end = v > 0, x
+            # Cold starts as well (one unless ``settings.starts`` says more): the warm start
+            # may sit in another island of the Stribeck rule than the best (and may not lead
+            # to a feasible point at all).
             warm = None
-            starts = _starts(derivatives, lower, upper, rng)[:1]
-            x, f, v, nit = _slsqp(derivatives, starts[0], maxiter)
-            iterations += nit
-            if _better(f, v, best[1], best[2]):
-                best = (x, f, v)
+            starts = _starts(derivatives, lower, upper, rng)[:int(settings.starts or 1)]
+            for x0 in starts:
+                x, f, v, nit = _slsqp(derivatives, x0, maxiter)
+                iterations += nit
+                if _better(f, v, best[1], best[2]):
+                    best = (x, f, v)
             break
-    if best[2] > 0:
+    if best[2] > 0 or (warm_failed and settings.search_if_warm_fails):
         # No start led to a feasible point (a small island of the Stribeck rule, e.g. a replan
-        # from a moving state): the thesis' PSO searches globally, seeded with the best point,
-        # and SLSQP polishes what it finds.
+        # from a moving state), or the warm start of a repair did not (the cold starts may
+        # only have found a poor island): the thesis' PSO searches globally, seeded with the
+        # best point, and SLSQP polishes what it finds.
         from rpc_planning.core.planning.optim import pso
         seeded = pso.SwarmSettings(iterations=settings.iterations, tol_cov=settings.tol_cov,
-                                   tol_fp=settings.tol_fp, initial=best[0][None],
+                                   tol_fp=settings.tol_fp,
+                                   initial=np.stack((best[0], warm_end)) if warm_failed
+                                   else best[0][None],
                                    should_stop=settings.should_stop,
                                    time_budget_s=settings.time_budget_s)
         found = pso.minimize(lambda x: _penalised(derivatives, x), (lower, upper), rng, seeded)
         iterations += found.iterations
-        if found.x is not None and found.violation <= 0:
+        if found.x is not None and found.violation <= 0 and \
+                _better(found.objective, found.violation, best[1], best[2]):
             best = (found.x, found.objective, found.violation)
             x, f, v, nit = _slsqp(derivatives, found.x, maxiter)
             iterations += nit

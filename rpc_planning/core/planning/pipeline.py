@@ -14,7 +14,7 @@ import numpy as np
 from rpc_planning.core import validation
 from rpc_planning.core.errors import IKError, InvalidInputError, RpcPlanningError, Status
 from rpc_planning.core.model.robot import RpcRobot
-from rpc_planning.core.planning import budget, optim, warm
+from rpc_planning.core.planning import budget, gradients, optim, warm
 from rpc_planning.core.planning.evaluator import LogScaledProblem, TrajectoryEvaluator
 from rpc_planning.core.planning.obstacles import LINK_HALF_WIDTH, CollisionModel, \
     obstacle_from_dict
@@ -362,15 +362,19 @@ def _reoptimiser(problem, seed):
 
     The default optimiser ('gradient', gradients.py) warm-started from them: SLSQP with the
     compiled kernel's batched derivatives (the back-offs the repair raised are read at every
-    call), one cold start, and a seeded PSO (100 iterations) when neither ends feasible. The
-    same for every algorithm: only the repair's local search, 10-100x faster than SLSQP and
-    PSO on the NumPy evaluator (random089 of bench_trajectory_stage.py: 93 s -> 1 s).
+    call), the cold starts of a first run (gradients.STARTS) and, when the warm start ends
+    infeasible, the seeded PSO (100 iterations) as well: the cold starts may find only a poor
+    island (random056 `time` of bench_trajectory_stage.py: 6.42 s without it, 2.87 s with it).
+    The same for every algorithm: it is only the repair's local search, 10-100x faster than
+    SLSQP and PSO on the NumPy evaluator (random089 `force`: 101 s -> 16 s).
     """
     def reoptimise(h):
         u0 = np.clip(problem.to_unit(h), 0.0, 1.0)
         rng = np.random.default_rng(int(seed))
         res = optim.get('gradient')(problem, problem.bounds, rng,
                                     optim.settings_for('gradient', warm_start=u0,
+                                                       starts=gradients.STARTS,
+                                                       search_if_warm_fails=True,
                                                        iterations=100))
         return problem.to_intervals(res.x) if res.x is not None and res.feasible else None
     return reoptimise

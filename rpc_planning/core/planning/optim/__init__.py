@@ -42,13 +42,15 @@ class GradientSettings(Settings):
     SLSQP with batched derivatives (``core/planning/gradients.py``).
 
     ``warm_start`` (n_var,), unit coordinates, replaces the multi-start by one run from that
-    point (replans); ``starts`` is the number of cold starts, ``maxiter`` SLSQP's limit per
-    start.
+    point (replans); ``starts`` is the number of cold starts (with a warm start: those after
+    it, default 1), ``maxiter`` SLSQP's limit per start; ``search_if_warm_fails`` runs the
+    seeded PSO also when the warm start ends infeasible (the repairs' re-optimisation).
     """
 
     warm_start: Optional[np.ndarray] = None
     starts: Optional[int] = None     # None: gradients.STARTS (3)
     maxiter: Optional[int] = None    # None: gradients.MAXITER (60)
+    search_if_warm_fails: bool = False
 
 
 SETTINGS: Dict[str, Type[Settings]] = {**METAHEURISTICS, 'slsqp': SlsqpSettings,
