@@ -16,7 +16,7 @@ from rpc_planning.core.errors import InvalidInputError, Status
 from rpc_planning.core.io import scenarios as rpc_io
 from rpc_planning.core.planning import budget, obstacles, pipeline
 from rpc_planning.core.planning.pipeline import plan
-from rpc_planning.testing import wait_for
+from rpc_planning.testing import SteppingClock, wait_for
 
 THESIS_SCENES = [f'case{c}_{o}' for c in (1, 2, 3) for o in ('cylinder', 'sphere', 'cube')]
 
@@ -144,17 +144,6 @@ def test_every_shipped_scenario_passes_the_checks(robot):
         request = load(name)
         validation.check_request(request, robot)
         rpc_io.validate(request, 'plan_request.schema.json')
-
-
-class SteppingClock:
-    """A clock that advances by ``step`` on every reading (time injected, not measured)."""
-
-    def __init__(self, step):
-        self.now, self.step = 0.0, step
-
-    def __call__(self):
-        self.now += self.step
-        return self.now
 
 
 def zigzag(n=64, radius=0.012):
