@@ -297,7 +297,9 @@ def test_bad_trajectories_refused_and_the_thread_lives_on(loop):
         loop.raw_pub.publish(msg)
         # This message's refusal, by its code: under load an earlier test's refusal can
         # still be on its way (a count of refusals alone raced).
-        assert wait_for(lambda: any(r['code'] == code for r in loop.rejected[n:]), 30), code
+        # 120 s: 100,000 points take seconds to (de)serialise at full speed, and once took
+        # more than 30 s in the node-test loop.
+        assert wait_for(lambda: any(r['code'] == code for r in loop.rejected[n:]), 120), code
     states = []
     sub = loop.client.create_subscription(JointState, '/joint_states', states.append, 10)
     try:

@@ -232,7 +232,9 @@ def test_stale_trajectory_mid_execution_is_rejected_and_current_continues(robot)
     from rpc_planning.core.io import scenarios as rpc_io
     from trajectory_msgs.msg import JointTrajectory
     from rpc_planning.ros.planner_node import LATCHED
-    h = H(lambda ctx: MockRobotNode(context=ctx))
+    # A domain of its own: the module's planner (same domain otherwise) delivers its last
+    # latched trajectory to this robot, whose refusal ("... in the past") raced this test's.
+    h = H(lambda ctx: MockRobotNode(context=ctx), domain_offset=50)
     try:
         pub = h.client.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
         with open(rpc_io.scenario_path('t5'), encoding='utf-8') as stream:
@@ -251,8 +253,9 @@ def test_stale_trajectory_mid_execution_is_rejected_and_current_continues(robot)
         with node.lock:
             active = node.active
             stale = node.sim_now_ns() - 200_000_000
+        n = len(node.rejections)
         pub.publish(trajectory_message(robot, result.spline, 0.01, stamp=ns_to_time(stale)))
-        assert wait_for(lambda: any('in the past' in r for r in node.rejections), 10)
+        assert wait_for(lambda: any('in the past' in r for r in node.rejections[n:]), 30)
         with node.lock:
             assert node.active is active and node.pending is None
             log = np.array(active['log']['q_ref'])
