@@ -142,6 +142,27 @@ def replan_case(robot, request, first):
     return moved, start_state, warm
 
 
+def keep_check(robot, moved, first):
+    """
+    Time the planner node's first answer to a changed obstacle set (ros/replanning.py).
+
+    The remaining trajectory from the splice, on its published grid, against the moved
+    obstacles with the node's defaults (stop_clearance 0.06 m, replan_clearance 0.01 m):
+    kept (no replan needed) when it keeps replan_clearance. Returns (seconds, kept).
+    """
+    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+    from rpc_planning.core.planning.replan import clearance_profile, contact_in
+    splice = 0.3 * first.trajectory['motion_time_s']
+    period = float(moved.get('options', {}).get('sample_period', 0.01))
+    started = time.perf_counter()
+    collision = CollisionModel(robot, [obstacle_from_dict(o, i)
+                                       for i, o in enumerate(moved.get('obstacles', []))])
+    profile = clearance_profile(first.spline, collision, splice, period, 0.06,
+                                stop_below=0.01)
+    kept = contact_in(profile, 0.01) is None
+    return time.perf_counter() - started, kept
+
+
 def cold_start(name, warm):
     code = (
         'import time, copy, sys; t0 = time.perf_counter()\n'
@@ -234,9 +255,14 @@ def main():
             row.update(ratio=new.objective['value'] / best,
                        base_ratio=base.objective['value'] / best if base.ok else np.nan)
             moved, start_state, warm = replan_case(robot, scene, new)
+            cpu = time.process_time()
             cold_t, cold = timed(robot, with_algorithm(moved, None), start_state=start_state)
+            cpu_cold, cpu = time.process_time() - cpu, time.process_time()
             warm_t, hot = timed(robot, with_algorithm(moved, None), start_state=start_state,
                                 warm_start=warm)
+            cpu_warm = time.process_time() - cpu
+            keep_t, kept = keep_check(robot, moved, new)
+            row.update(cpu_cold=cpu_cold, cpu_warm=cpu_warm, keep_t=keep_t, kept=kept)
             pso_t, pso = timed(robot, with_algorithm(moved, BASELINE),
                                start_state=start_state)
             row.update(cold_t=cold_t, warm_t=warm_t, pso_replan_t=pso_t, cold_ok=cold.ok,
@@ -304,6 +330,24 @@ def main():
               f'{np.median(pso):.1f} | {np.median(ratio):.1f}x | {ratio.min():.1f}x | '
               f'{sum(r["warm_ok"] for r in chosen)}/{len(chosen)} | '
               f'{np.nanmax(objective):.4f} |')
+    print("\nThe same replans in CPU time (robust to a loaded machine), and the node's first "
+          'answer: the remaining trajectory checked against the moved obstacles (kept when it '
+          'keeps replan_clearance; only then is no replan needed).\n')
+    print('| scenes | warm CPU median [ms] | cold CPU median [ms] | cold / warm CPU (median) | '
+          'keep check median [ms] | kept | cold / keep check (median) |')
+    print('|---|---|---|---|---|---|---|')
+    for label, sel in (('Table 6.1 + T5/T7', lambda r: r['thesis']),
+                       ('random multi-obstacle', lambda r: not r['thesis']),
+                       ('all', lambda r: True)):
+        chosen = [r for r in rows if sel(r) and 'cold_t' in r and r['cold_ok']]
+        warm = np.array([r['cpu_warm'] for r in chosen]) * 1e3
+        cold = np.array([r['cpu_cold'] for r in chosen]) * 1e3
+        keep = np.array([r['keep_t'] for r in chosen]) * 1e3
+        wall_cold = np.array([r['cold_t'] for r in chosen]) * 1e3
+        print(f'| {label} ({len(chosen)}) | {np.median(warm):.1f} | {np.median(cold):.1f} | '
+              f'{np.median(cold / warm):.1f}x | {np.median(keep):.1f} | '
+              f'{sum(r["kept"] for r in chosen)}/{len(chosen)} | '
+              f'{np.median(wall_cold / keep):.0f}x |')
 
     print('\n### First plan after a cold start (fresh process, case2_cylinder) [ms]\n')
     print('| algorithm | warm-up before ready [s] | first plan | best of next 4 | '
