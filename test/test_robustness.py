@@ -255,7 +255,14 @@ def test_stale_trajectory_mid_execution_is_rejected_and_current_continues(robot)
             stale = node.sim_now_ns() - 200_000_000
         n = len(node.rejections)
         pub.publish(trajectory_message(robot, result.spline, 0.01, stamp=ns_to_time(stale)))
-        assert wait_for(lambda: any('in the past' in r for r in node.rejections[n:]), 30)
+        # Refused: as in joint_trajectory_controller, a stamp in the past that has not ended
+        # joins its own timeline, and its point at the stamp (its first) is 0.2 s of motion
+        # away from the reference there, beyond start_tolerance. (With the module's planner in
+        # the same domain, its ended latched trajectory's "in the past" refusal used to be
+        # taken for this one.)
+        assert wait_for(lambda: len(node.rejections) > n, 30)
+        assert any(words in node.rejections[n] for words in ('in the past', 'first point')), \
+            node.rejections[n]
         with node.lock:
             assert node.active is active and node.pending is None
             log = np.array(active['log']['q_ref'])
