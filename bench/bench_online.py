@@ -194,7 +194,10 @@ def roundtrip(repeats=3):
     from rpc_planning.ros.planner_node import PlannerNode
     h = Harness(lambda ctx: PlannerNode(context=ctx))
     node = h.nodes[0]
-    node.set_parameters([Parameter('replan_on_change', value=False)])
+    # No robot here: plan from the request's first waypoint (the default start is the
+    # measured state, issue 13).
+    node.set_parameters([Parameter('replan_on_change', value=False),
+                         Parameter('start', value='first_waypoint')])
     times = {DEFAULT: [], BASELINE: []}
     failed = {DEFAULT: 0, BASELINE: 0}
     try:

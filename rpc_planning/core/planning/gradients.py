@@ -34,6 +34,8 @@ MAXITER = 60
 #: SLSQP's relative objective tolerance from a warm start: 1e-6 of the objective, far
 #: inside the 1 % objective bound of issue 15, and a few iterations instead of tens.
 WARM_FTOL = 1e-6
+#: Relative objective agreement of two feasible multi-start ends taken as the optimum.
+AGREE = 1e-6
 STARTS = 3
 #: The solution is re-checked on FINE x (n_samples - 1) + 1 samples and must keep SLACK there
 #: (relative margin); where a sampled family (torque, collision) does not, its constraint is
@@ -322,9 +324,15 @@ def minimize(problem, bounds, rng, settings):
         f0, g0 = derivatives.margins(x0[None])
         v0 = float(np.clip(g0[0], 0.0, None).sum())
         # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
+        confirmed = (warm is None and best is not None and best[2] <= 0 and v <= 0
+                     and abs(f - best[1]) <= AGREE * abs(best[1]))
         for cand in ((x, f, v), (x0, float(f0[0]), v0)):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
+        if confirmed:
+            # Two starts ended feasible at the same optimum: a further start would find it
+            # again (T5/T7: one start in three saved, the p95 of issue 15).
+            break
         if warm is not None:
             if best[2] <= 0:
                 # A replan's warm start sits next to its optimum (the old intervals, the
