@@ -21,7 +21,9 @@ RELEASED_DEFAULTS = {
     'algorithm': 'gradient', 'degree': 5, 'objective': 'force', 'seed': 0, 'population': None,
     'iterations': 300, 'tol_cov': 1e-3, 'tol_fp': 1e-1, 'n_samples': 51, 'sample_period': 0.01,
     'time_budget_s': None, 'step_radius': 0.10, 'd_rel': 0.10, 'path_only': False,
-    'start': 'current'}   # issue 13
+    'start': 'current',   # issue 13
+    'intervals': None,   # issue 16: fixed timing (config/scenarios/t5_roundtrip_table_6_19)
+    'trajectory_type': 'bspline'}   # issue 16: T7M (config/scenarios/t7m_roundtrip)
 RELEASED_NODE_DEFAULTS = {
     'algorithm': 'gradient', 'degree': 5, 'objective': 'force', 'step_radius': 0.10, 'd_rel': 0.10,
     'population': 0, 'iterations': 300, 'tol_cov': 1e-3, 'tol_fp': 1e-1, 'seed': 0,
@@ -126,9 +128,10 @@ def test_node_declares_what_the_dataclasses_say():
                 assert (ranges[0].from_value, ranges[0].to_value) == (low, spec.maximum)
                 assert described.type == (ParameterType.PARAMETER_DOUBLE if spec.kind is float
                                           else ParameterType.PARAMETER_INTEGER)
-        # The node's parameters give plan() its defaults, except the node's own time budget.
+        # The node's parameters give plan() its defaults, except the node's own time budget
+        # (request-only options are not node parameters).
         expected = {k: v for k, v in RELEASED_DEFAULTS.items()
-                    if v is not None and k != 'path_only'}
+                    if v is not None and k not in ('path_only', 'trajectory_type')}
         assert node.options() == dict(expected, time_budget_s=30.0)
     finally:
         node.destroy_node()

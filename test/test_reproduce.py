@@ -11,11 +11,15 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TOOL = os.path.join(ROOT, 'tools', 'reproduce.py')
 sys.path.insert(0, os.path.join(ROOT, 'tools'))
 
+import path_analysis as pa  # noqa: E402
 import thesis_analysis as ta  # noqa: E402
 from rpc_planning.core.planning.t7m import t7m_spline  # noqa: E402
 from rpc_planning.core.planning.thesis_code import THESIS_CODE_LOADS  # noqa: E402
 
-REDUCED = ('roundtrip', 'case3', 'g4')
+# Sections that depend on the spline, the model and the thesis' numbers only, not on the
+# planner's search (a planner change must not make this test stale): Tables 6.16, 6.19
+# (torques of joints 4-5), 6.10, the d1/d2 convention and g7.
+REDUCED = ('table_6_16', 'joint45', 'case3', 'd1d2', 'g4')
 
 
 def _run(*args, cwd=ROOT):
@@ -49,7 +53,7 @@ def test_check_passes_on_the_committed_doc_and_fails_on_a_stale_one(tmp_path):
 
 
 def test_case3_reconstruction_matches_table_6_10():
-    model = ta.case3_model()
+    model = pa.case3_model()
     for obstacle in ('cylinder', 'cube', 'sphere'):
         rows = ta.TABLE_PATH_FMA[f'case3_{obstacle}']
         assert len(rows) == len(model) == 4
@@ -99,12 +103,12 @@ def test_t7m_minimises_jerk_among_c3_septic_splines():
     ours = jerk_integral(spline)
     assert lower <= ours <= 1.5 * lower
     bumped = t7m_spline(values, times)
-    bumped.knot_derivatives[2, 0] += 0.05
+    derivs = bumped.knot_derivatives[0]
+    derivs[2, 0] += 0.05
     from rpc_planning.core.planning.t7m import _segment_operator
     for i in (1, 2):
-        data = np.concatenate(([values[i]], bumped.knot_derivatives[i], [values[i + 1]],
-                               bumped.knot_derivatives[i + 1]))
-        bumped.coefficients[i] = _segment_operator(times[i + 1] - times[i]) @ data
+        data = np.concatenate(([values[i]], derivs[i], [values[i + 1]], derivs[i + 1]))
+        bumped.coefficients[0, i] = _segment_operator(times[i + 1] - times[i]) @ data
     assert jerk_integral(bumped) > ours
 
 

@@ -10,6 +10,7 @@ one is logged and its reason published as JSON on ``~/trajectory_rejected``, and
 holds its position. If the simulation thread fails, the node logs it, publishes a JSON fault on
 ``~/fault`` (latched) and exits with status 1, so a supervisor sees it.
 """
+import collections
 import json
 import threading
 import time
@@ -17,7 +18,7 @@ import traceback
 from typing import Any
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -33,7 +34,7 @@ from rpc_planning.ros.conversions import BASE_FRAME, ns_to_time
 from rpc_planning.ros.jtc_validation import MAX_POINTS, JtcLimits, TrajectoryRejected, \
     check_start, validate_trajectory
 from rpc_planning.ros.node_main import run_node
-from rpc_planning.ros.planner_node import LATCHED
+from rpc_planning.ros.planner_node import LATCHED, TRAJECTORIES
 
 HOME = [0.0, 0.25, 0.0172, -1.5707963267948966, 0.0]
 __all__ = ['MockRobotNode', 'TrajectoryRejected', 'validate_trajectory', 'main']
@@ -49,6 +50,9 @@ class MockRobotNode(Node):
             description='controller and plant rate [Hz]', floating_point_range=[rate]))
         self.declare_parameter('publish_rate', 100.0, ParameterDescriptor(
             description='joint_states rate [Hz] (sim time)', floating_point_range=[rate]))
+        self.declare_parameter('markers_rate', 20.0, ParameterDescriptor(
+            description='~/markers rate [Hz] (sim time); 0: none (each costs about 2 ms)',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0)]))
         self.declare_parameter('friction', True, ParameterDescriptor(
             description='LuGre friction in the plant (and its compensation)'))
         self.declare_parameter('pressure_dynamics', False, ParameterDescriptor(
@@ -56,7 +60,8 @@ class MockRobotNode(Node):
         self.declare_parameter('initial_configuration', HOME, ParameterDescriptor(
             description='initial joint positions [theta1, d2, d3, theta4, theta5]'))
         self.declare_parameter('time_scale', 1.0, ParameterDescriptor(
-            description='sim seconds per wall second (> 1: faster than real time)',
+            description='sim seconds per wall second (> 1: faster than real time); may be '
+            'changed while running',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)]))
         self.declare_parameter('use_sim_clock', False, ParameterDescriptor(
             description='publish /clock with the simulation time'))
@@ -68,6 +73,9 @@ class MockRobotNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)]))
         self.declare_parameter('max_points', MAX_POINTS, ParameterDescriptor(
             description='longest trajectory accepted [points]'))
+        self.declare_parameter('effort_feed_forward', True, ParameterDescriptor(
+            description="the control law uses the trajectory's effort (planned torques) when "
+            'present; false: the model terms (docs/simulator.md)'))
         self.robot = RpcRobot.from_config()
         self.jtc_limits = JtcLimits.of_robot(
             self.robot, margin=float(self.get_parameter('limit_margin').value),
@@ -79,16 +87,18 @@ class MockRobotNode(Node):
         friction = self.get_parameter('friction').value
         self.sim = sim.Simulator(self.robot, sim.SimConfig(
             friction=friction, pressure_dynamics=self.get_parameter('pressure_dynamics').value))
-        self.controller = sim.Controller(self.robot, friction_compensation=friction)
+        self.controller = sim.Controller(
+            self.robot, friction_compensation=friction,
+            use_effort=bool(self.get_parameter('effort_feed_forward').value))
         q0 = np.asarray(self.get_parameter('initial_configuration').value, dtype=float)
         self.state = self.sim.initial_state(q0)
         self.hold = q0.copy()
         self.active = None      # dict: start_s, ref, log
-        self.pending = None
+        self.upcoming: list = []   # trajectories still to start, by start time (``pending``)
         self.lock = threading.Lock()
         self.epoch_ns = self.get_clock().now().nanoseconds   # sim time 0
         self.states_pub = self.create_publisher(JointState, 'joint_states', 10)
-        self.error_pub = self.create_publisher(String, '~/tracking_error', LATCHED)
+        self.error_pub = self.create_publisher(String, '~/tracking_error', TRAJECTORIES)
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.rejected_pub = self.create_publisher(String, '~/trajectory_rejected', 10)
         self.fault_pub = self.create_publisher(String, '~/fault', LATCHED)
@@ -96,45 +106,86 @@ class MockRobotNode(Node):
         self.exit_code = 0
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) \
             if self.get_parameter('use_sim_clock').value else None
-        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
-                                 LATCHED)
+        # Trajectories are taken by the simulation thread at its next step: a callback that
+        # waited for ``lock`` starved under load (behind real time, the simulation thread
+        # takes it again at once; a stop then arrived 0.48 s late).
+        self.inbox: collections.deque = collections.deque()
+        self.create_subscription(JointTrajectory, 'joint_trajectory', self._enqueue,
+                                 TRAJECTORIES)
         self.rejections: list = []
+        self.time_scale = float(self.get_parameter('time_scale').value)
+        self.add_on_set_parameters_callback(self._on_parameters)
         self.running = True
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
+
+    def _on_parameters(self, params):
+        for param in params:
+            if param.name == 'time_scale':   # taken by the simulation thread at its next step
+                self.time_scale = float(param.value)
+            elif param.name == 'effort_feed_forward':
+                self.controller.use_effort = bool(param.value)
+        return SetParametersResult(successful=True)
 
     def sim_now_ns(self):
         return self.epoch_ns + int(self.state.t * 1e9)
 
     # ------------------------------------------------------------------ input
+    def _enqueue(self, msg):
+        self.inbox.append(msg)
+
     def _on_trajectory(self, msg):
+        """Validate and queue a trajectory now (the simulation thread does it for the topic)."""
         with self.lock:
-            now_ns = self.sim_now_ns()
-            try:
-                start, t, q, qd, qdd, effort = validate_trajectory(
-                    msg, self.robot.joint_names, now_ns, self.jtc_limits)
-                start_s = self.state.t if start is None else (start - self.epoch_ns) * 1e-9
-                # The start is checked against the reference the robot will have when the
-                # trajectory begins (now, or the active trajectory at a future stamp).
-                q_now, qd_now, qdd_now, _ = self.reference_at(start_s)
-                check_start(t[0], q[0], q_now, self.start_tolerance, self.jtc_limits,
-                            self.robot.joint_names)
-            except TrajectoryRejected as exc:
-                self._reject(exc, now_ns)
-                return
-            if t[0] > 0:
-                # Like joint_trajectory_controller: start from where the reference is now.
-                t = np.r_[0.0, t]
-                q, qd, qdd = np.vstack((q_now, q)), np.vstack((qd_now, qd)), \
-                    np.vstack((qdd_now, qdd))
-                effort = None if effort is None else np.vstack((effort[:1], effort))
-            if len(t) == 1:
-                # A single point at t = 0 within start_tolerance: hold it (JTC does the same).
-                t, q = np.array([0.0, 1e-3]), np.vstack((q, q))
-                qd = qdd = np.zeros_like(q)
-                effort = None if effort is None else np.vstack((effort, effort))
-            ref = sim.Reference(t, q, qd, qdd, effort)
-            self.pending = {'start_s': start_s, 'ref': ref, 'stamp': start}
+            self._take(msg)
+
+    def _take(self, msg):
+        """Validate and queue a trajectory; the caller holds ``lock``."""
+        now_ns = self.sim_now_ns()
+        try:
+            start, t, q, qd, qdd, effort = validate_trajectory(
+                msg, self.robot.joint_names, now_ns, self.jtc_limits)
+            start_s = self.state.t if start is None else (start - self.epoch_ns) * 1e-9
+            # The start is checked against the reference the robot will have when the
+            # trajectory begins (now, or the active trajectory at a future stamp).
+            q_now, qd_now, qdd_now, _ = self.reference_at(start_s)
+            check_start(t[0], q[0], q_now, self.start_tolerance, self.jtc_limits,
+                        self.robot.joint_names)
+        except TrajectoryRejected as exc:
+            self._reject(exc, now_ns)
+            return
+        if t[0] > 0:
+            # Like joint_trajectory_controller: start from where the reference is now.
+            t = np.r_[0.0, t]
+            q, qd, qdd = np.vstack((q_now, q)), np.vstack((qd_now, qd)), \
+                np.vstack((qdd_now, qdd))
+            effort = None if effort is None else np.vstack((effort[:1], effort))
+        if len(t) == 1:
+            # A single point at t = 0 within start_tolerance: hold it (JTC does the same).
+            t, q = np.array([0.0, 1e-3]), np.vstack((q, q))
+            qd = qdd = np.zeros_like(q)
+            effort = None if effort is None else np.vstack((effort, effort))
+        ref = sim.Reference(t, q, qd, qdd, effort)
+        self._replace_from({'start_s': start_s, 'ref': ref, 'stamp': start})
+
+    @property
+    def pending(self):
+        """The next trajectory to start (dict: start_s, ref, stamp), or None."""
+        return self.upcoming[0] if self.upcoming else None
+
+    @pending.setter
+    def pending(self, entry):
+        self.upcoming = [] if entry is None else [entry]
+
+    def _replace_from(self, entry):
+        """
+        Queue a trajectory: it replaces what was to run from its start time on.
+
+        joint_trajectory_controller's trajectory replacement: the part of the current
+        trajectory before the new one's start time is kept. A stop stamped 0.1 s ahead and a
+        plan from its rest state that arrives before the stop began both run, in turn.
+        """
+        self.upcoming = [e for e in self.upcoming if e['start_s'] < entry['start_s']] + [entry]
 
     def _reject(self, exc, now_ns):
         self.rejections.append(str(exc))
@@ -145,8 +196,10 @@ class MockRobotNode(Node):
 
     def reference_at(self, start_s):
         """Return the reference (q, qd, qdd, effort) to follow at sim time ``start_s``."""
-        active = self.pending if self.pending is not None and \
-            self.pending['start_s'] <= start_s else self.active
+        active = self.active
+        for entry in self.upcoming:   # by start time: the last one started by then
+            if entry['start_s'] <= start_s:
+                active = entry
         if active is not None and start_s >= active['start_s']:
             return active['ref'].at(start_s - active['start_s'])
         return self.reference_now()
@@ -167,12 +220,16 @@ class MockRobotNode(Node):
         dt = 1.0 / float(self.get_parameter('control_rate').value)
         publish_every = max(1, int(round(float(self.get_parameter('control_rate').value)
                                          / float(self.get_parameter('publish_rate').value))))
-        scale = float(self.get_parameter('time_scale').value)
-        wall0 = time.monotonic()
+        markers_rate = float(self.get_parameter('markers_rate').value)
+        markers_every = max(1, int(round(float(self.get_parameter('control_rate').value)
+                                         / markers_rate))) if markers_rate > 0 else 0
+        scale, sim0, wall0 = self.time_scale, self.state.t, time.monotonic()
         k = 0
         try:
             while self.running:
                 with self.lock:
+                    while self.inbox:
+                        self._take(self.inbox.popleft())
                     self._control_step(dt)
                     if not (np.all(np.isfinite(self.state.q)) and
                             np.all(np.isfinite(self.state.qd))):
@@ -181,9 +238,11 @@ class MockRobotNode(Node):
                     k += 1
                     if k % publish_every == 0:
                         self._publish_state()
-                    if k % (publish_every * 5) == 0:
+                    if markers_every and k % markers_every == 0:
                         self._publish_markers()
-                ahead = self.state.t / scale - (time.monotonic() - wall0)
+                if self.time_scale != scale:   # re-anchored: sim time stays continuous
+                    scale, sim0, wall0 = self.time_scale, self.state.t, time.monotonic()
+                ahead = (self.state.t - sim0) / scale - (time.monotonic() - wall0)
                 if ahead > 0.002:
                     time.sleep(ahead)
                 elif ahead < -0.05:
@@ -205,10 +264,10 @@ class MockRobotNode(Node):
             self.exit_code = 1
 
     def _control_step(self, dt):
-        if self.pending is not None and self.state.t >= self.pending['start_s'] - 1e-12:
+        while self.upcoming and self.state.t >= self.upcoming[0]['start_s'] - 1e-12:
             if self.active is not None:
                 self._finish_trajectory(preempted=True)
-            self.active, self.pending = self.pending, None
+            self.active = self.upcoming.pop(0)
             self.active['log'] = {'t': [], 'q': [], 'q_ref': []}
         q_ref, qd_ref, qdd_ref, effort = self.reference_now()
         q_meas = self.sim.measure(self.state)

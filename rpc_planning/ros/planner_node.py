@@ -38,10 +38,17 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-__all__ = ['Executing', 'LATCHED', 'main', 'PlanJob', 'PlannerNode', 'REQUEST_DEPTH']
+__all__ = ['Executing', 'LATCHED', 'main', 'PlanJob', 'PlannerNode', 'REQUEST_DEPTH',
+           'TRAJECTORIES']
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
+# joint_trajectory (and the robot's reports on it): a stop and the route or plan from rest that
+# follows it must both arrive. With a history of one, a reader whose callback had not run
+# yet kept only the later one (issue 13: the robot lost a plan, then refused its stop as a
+# jump). A late joiner gets the last ten; those that have ended are refused.
+TRAJECTORIES = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                          reliability=ReliabilityPolicy.RELIABLE)
 
 # plan_request history: a burst larger than this is lost in DDS before any callback runs;
 # the bounded queue (max_queued_requests) refuses the overflow with a report instead.
@@ -72,11 +79,14 @@ class PlannerNode(ReplanningMixin, Node):
         self.scene_version = 0                # bumped by every obstacle change
         self.clock_offset_ns = 0              # robot's clock ahead of ours (now_ns)
         self._offsets: Deque[int] = collections.deque(maxlen=20)
-        self.reaction_time = 0.05             # s: where the stop search starts to look
+        self.reactions: Deque[float] = collections.deque(maxlen=5)   # stop compute times [s]
+        self.reaction_done = threading.Event()  # clear while a reaction is computed
+        self.reaction_done.set()
         self._lock = threading.Lock()
         self.queue = PlanQueue(self._run, workers=int(self.param('max_concurrent_plans')),
                                max_pending=int(self.param('max_queued_requests')))
-        self.traj_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
+        self.traj_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
+                                               TRAJECTORIES)
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', LATCHED)
         self.report_pub = self.create_publisher(String, '~/report', 10)
@@ -270,9 +280,17 @@ class PlannerNode(ReplanningMixin, Node):
         That is the node's clock plus how far the latest joint_states stamps were ahead of it
         (or behind it): under load the node's /clock lags the robot's, and a simulated robot
         without /clock drifts from the wall clock. Stamps and splices must be in the robot's
-        time, the time its controller reads them in.
+        time, the time its controller reads them in. On ``/clock`` (``use_sim_time``) it is
+        the later of the clock and the latest joint_states stamp, both the robot's: the
+        largest offset of a window ran up to 0.3 s ahead when /clock came in bursts, and a
+        "now" ahead of the robot delays every stop by as much (one behind only uses up
+        ``reaction_margin``).
         """
-        return self.get_clock().now().nanoseconds + self.clock_offset_ns
+        clock_ns = self.get_clock().now().nanoseconds
+        if self.get_clock().ros_time_is_active:
+            state = self.joint_state
+            return max(clock_ns, state[1] if state is not None else 0)
+        return clock_ns + self.clock_offset_ns
 
     def submit(self, job, key=('service', None)):
         """
@@ -345,8 +363,8 @@ class PlannerNode(ReplanningMixin, Node):
                                                    and self.now_ns() > deadline)
                 result = plan(job.request, self.robot, should_stop=should_stop,
                               start_state=job.start_state)
-                if not job.cancel.is_set():
-                    self.planning_time.add((self.now_ns() - started_ns) * 1e-9)
+                if result.ok and not job.cancel.is_set():   # a failure bounds no route
+                    self.planning_time.add((self.now_ns() - started_ns) * 1e-9, job.kind)
         except Exception as exc:   # never let the worker die silently
             result = PlanResult(Status.PLANNING_FAILED, f'internal error: {exc!r}',
                                 request_id=job.request.get('request_id'))

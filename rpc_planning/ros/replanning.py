@@ -3,23 +3,28 @@ Replanning of the ``rpc_planner`` node: keep, re-route or stop after an obstacle
 
 ``ReplanningMixin`` holds the part of ``PlannerNode`` that reacts to a changed scene (the
 stop, the route from a splice state, the plan from rest) and publishes what the robot is
-sent; ``Executing`` is what it was last sent. Split from ``planner_node`` (issue #11).
+sent; ``Executing`` (``executing.py``) is what it was last sent. Split from ``planner_node``
+(issue #11).
 """
-import dataclasses
-import json
 import threading
-from typing import Optional
+import time
 
 import numpy as np
 from rpc_planning.core.errors import Status
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import PlanResult
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.braking import BrakeTable, plan_stop, restart_stop
-from rpc_planning.core.planning.replan import clearance_profile, contact_in, \
+from rpc_planning.core.planning.braking import BrakeTable, plan_stop
+from rpc_planning.core.planning.replan import clearance_profile, contact_in, grown, \
     remaining_waypoints, state_at
 from rpc_planning.ros import conversions as conv
+from rpc_planning.ros.executing import Executing, merge_obstacles, obstacle_key_list, \
+    obstacle_keys
 from rpc_planning.ros.plan_queue import PlanJob
+
+
+REST_ATTEMPTS = 3   # plans from rest tried (each with the next seed) before the report
+RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED, Status.TIMED_OUT)
 
 
 class ReplanningMixin:
@@ -30,9 +35,9 @@ class ReplanningMixin:
     -----
     It uses a ``PlannerNode``'s attributes and methods: ``robot``, ``param()``,
     ``now_ns()``, ``queue``, ``executing``, ``obstacles``, ``scene_version``, ``_lock``,
-    ``planning_time``, ``reaction_time``, ``traj_pub``, ``path_pub``, ``markers_pub``,
-    ``submit()``, ``unreadable_obstacles()``, ``_publish_report()`` and the ``Node``'s
-    ``get_clock()`` and ``get_logger()``.
+    ``planning_time``, ``reactions``, ``reaction_done``, ``traj_pub``, ``path_pub``,
+    ``markers_pub``, ``submit()``, ``unreadable_obstacles()``, ``_publish_report()`` and
+    the ``Node``'s ``get_clock()`` and ``get_logger()``.
 
     """
 
@@ -43,15 +48,27 @@ class ReplanningMixin:
         1. The remaining trajectory is checked against the obstacles it was not planned
            against (FCL, the links' geometry, on the published grid). Clear: it is kept and
            a report says no replan was needed.
-        2. Otherwise a stop is published at once (``now + reaction_margin``): the old
-           trajectory unchanged up to the latest braking point, then braking to rest along
-           the same path within the limits, ``replan_clearance`` before the first contact.
-        3. If a route can be planned before that braking point (the splice is ``now +
-           reaction_margin + planning time``, from the measured planning times), it is planned
-           from the state there and, if it is on the wire in time, it replaces the stop from
-           the splice on. If not, the robot stops (report MOTION_PLAN_INVALIDATED_BY_
+        2. Otherwise a stop is published at once (``_plan_stop``): the old trajectory
+           unchanged up to the latest braking point, then braking to rest along the same
+           path within the limits, ``stop_clearance`` (at least ``replan_clearance``) before
+           the first contact.
+        3. If a route can be on the wire before the stop rests (the splice is ``now +
+           reaction_margin`` + the measured replan times, ``_continue``), it is planned from
+           the state there and, if it is on the wire in time, it replaces the stop from the
+           splice on. If not, the robot stops (report MOTION_PLAN_INVALIDATED_BY_
            ENVIRONMENT_CHANGE) and a plan from the rest state follows.
+
+        Background brake tables wait while this runs (``reaction_done``).
         """
+        self.reaction_done.clear()
+        try:
+            self._react()
+        finally:
+            self.reaction_done.set()
+
+    def _react(self):
+        """Carry out ``_maybe_replan``."""
+        entered = time.perf_counter()
         self._supersede_replans()
         with self._lock:
             ex = self.executing
@@ -67,16 +84,17 @@ class ReplanningMixin:
         duration = float(ex.trajectory.duration[0])
         if elapsed >= duration and ex.kind != 'stop':
             return   # done: the next request plans from the current state
-        request = dict(ex.request, obstacles=_merge_obstacles(ex.base_obstacles,
+        request = dict(ex.request, obstacles=merge_obstacles(ex.base_obstacles,
                                                              list(self.obstacles.values())))
         request['options'] = dict(ex.request['options'])
-        keys = _obstacle_keys(request['obstacles'])
-        added = [o for o, k in zip(request['obstacles'], _obstacle_key_list(request['obstacles']))
+        keys = obstacle_keys(request['obstacles'])
+        added = [o for o, k in zip(request['obstacles'], obstacle_key_list(request['obstacles']))
                  if k not in ex.checked]
         period = float(request['options'].get('sample_period', 0.01))
         margin = float(self.param('reaction_margin'))
         clearance = float(self.param('replan_clearance'))
         info = {'detected_ns': int(now_ns), 'elapsed_s': elapsed, 'new_obstacles': len(added)}
+        wall = [entered]   # the reaction's phases in wall time (info['wall_s'])
         contact = None
         if added and elapsed < duration:
             collision = CollisionModel(self.robot, [obstacle_from_dict(o, i)
@@ -86,6 +104,7 @@ class ReplanningMixin:
                                         stop_below=clearance)
             contact = contact_in(profile, clearance)
             info['min_clearance_m'] = float(profile[1].min())
+        wall.append(time.perf_counter())
         if contact is None:
             with self._lock:
                 ex.checked = keys
@@ -99,25 +118,45 @@ class ReplanningMixin:
         else:
             stop, stop_ns, tau_start, msg = self._plan_stop(ex, collision, profile, period,
                                                             margin, clearance, request)
+            wall.append(time.perf_counter())
             self._send(stop.trajectory, stop_ns, request, kind='stop', rest_q=stop.rest_q,
                        brake_at=stop.tau_brake - tau_start, msg=msg)
+            sent_ns = self.now_ns()
+            wall.append(time.perf_counter())
+            info['wall_s'] = dict(zip(('check', 'stop', 'send'), np.round(np.diff(wall), 4)
+                                      .tolist()))
+            self.reactions.append((sent_ns - now_ns) * 1e-9)
             info.update(contact_s=contact, stop={
                 'stamp_ns': int(stop_ns), 'brake_s': stop.brake_s,
                 'braking_at_s': stop.tau_brake - tau_start, 'rest_positions': stop.rest_q.tolist(),
                 'clearance_m': stop.rest_clearance, 'before_contact': stop.before_contact,
-                'sent_ns': int(self.now_ns())})
+                'sent_ns': int(sent_ns)})
             with self._lock:
                 ex = self.executing
         self._continue(ex, request, info)
 
+    @property
+    def reaction_time(self):
+        """
+        Time a reaction takes, obstacle message handled to stop sent [s, node clock].
+
+        The median of the last five (``reactions``), 0.05 s before the first: a typical
+        value, not the largest; a stop later than it still joins the executing trajectory
+        without a jump up to its braking point (``_plan_stop``).
+        """
+        return max(0.02, float(np.median(self.reactions))) if self.reactions else 0.05
+
     def _plan_stop(self, ex, collision, profile, period, margin, clearance, request):
         """
-        Compute the stop and its message, stamped to be on the wire before it starts.
+        Compute the stop and its message; one search, one message in the usual case.
 
-        The braking point and time are searched first; the stop is then anchored at now +
-        reaction_margin as measured after the search (``restart_stop``), and its message
-        built. It rests ``stop_clearance`` from the new obstacle if braking allows, else as
-        far as it can, at least ``replan_clearance``.
+        The stop starts at now + ``reaction_margin`` + the measured time a reaction takes
+        (``reaction_time``), so it is on the wire about then; it may arrive a little later:
+        the robot then samples it at "now" (joint_trajectory_controller), and up to its
+        braking point it *is* the executing trajectory, so a late start costs nothing. Only a
+        stop that would arrive after its braking point is moved: it then brakes at once, from
+        the next sample. It rests ``stop_clearance`` from the new obstacle if
+        braking allows, else as far as it can, at least ``replan_clearance``.
         """
         duration = float(ex.trajectory.duration[0])
         keep = float(self.param('stop_clearance'))
@@ -133,46 +172,56 @@ class ReplanningMixin:
                 continue
             stop = plan_stop(self.robot, ex.trajectory, collision, tau_start, contact, period,
                              distance, brake_time=brakes, profile=profile, verify=False)
-            if stop.before_contact and brakes is not None:   # the table's choice, checked
-                stop = plan_stop(self.robot, ex.trajectory, collision, tau_start, contact,
-                                 period, distance, brake_time=brakes, profile=profile)
             if stop.before_contact:
                 break
-        for _ in range(3):
+        if brakes is not None:   # the table's choice, checked
+            stop = plan_stop(self.robot, ex.trajectory, collision, tau_start,
+                             contact_in(profile, distance), period, distance,
+                             brake_time=brakes, profile=profile)
+        msg = self._message(stop.trajectory, request)
+        brake_ns = ex.start_ns + int(round(stop.tau_brake * 1e9))
+        if self.now_ns() + 0.5 * margin * 1e9 > brake_ns:
+            # Too late for its braking point: brake at once, as hard as the limits allow,
+            # from the next sample (not now + reaction_margin: at 0.5 m/s that margin is 5 cm
+            # more at full speed). It reaches the robot after its start; the robot samples it
+            # at "now", a little behind the old trajectory (JTC does the same).
             elapsed = max((self.now_ns() - ex.start_ns) * 1e-9, 0.0)
-            later = restart_stop(stop, ex.trajectory, max(elapsed + margin, stop.tau_start))
-            if later is None:   # past the braking point: brake at once, as the limits allow
-                contact = contact_in(profile, clearance) or duration
-                later = plan_stop(self.robot, ex.trajectory, collision,
-                                  min(elapsed + margin, duration), contact, period, clearance,
-                                  profile=profile)
-            stop = later
+            stop = plan_stop(self.robot, ex.trajectory, collision,
+                             min(elapsed + period, duration),
+                             contact_in(profile, clearance) or duration, period, clearance,
+                             brake_time=brakes, profile=profile)
             msg = self._message(stop.trajectory, request)
-            stop_ns = ex.start_ns + int(round(stop.tau_start * 1e9))
-            if self.now_ns() + 0.5 * margin * 1e9 < stop_ns:
-                break
+        stop_ns = ex.start_ns + int(round(stop.tau_start * 1e9))
         return stop, stop_ns, stop.tau_start, msg
 
     def _continue(self, ex, request, info):
-        """From a stop being executed: a route before its braking point, or a plan from rest."""
+        """
+        From a stop being executed: a route spliced onto it, or a plan from its rest state.
+
+        The splice is now + ``reaction_margin`` + the replan estimate. Before the braking
+        point the route takes over at full speed; during the braking, from the state the stop
+        has reached there (position to jerk: the route starts continuous with it). Splicing
+        later than the rest point is what the plan from rest does.
+        """
         now_ns = self.now_ns()
         elapsed = max((now_ns - ex.start_ns) * 1e-9, 0.0)
         margin = float(self.param('reaction_margin'))
-        splice = elapsed + margin + self.planning_time.value()
-        info['planning_estimate_s'] = self.planning_time.value()
-        if ex.brake_at is not None and splice <= ex.brake_at:
+        estimate = self.planning_time.value('route')
+        splice = elapsed + margin + estimate
+        period = float(request['options'].get('sample_period', 0.01))
+        info['planning_estimate_s'] = estimate
+        if ex.kind == 'stop' and splice < float(ex.trajectory.duration[0]) - period:
             stamp_ns = ex.start_ns + int(round(splice * 1e9))
             request = dict(request, waypoints=remaining_waypoints(
                 self.robot, ex.trajectory, request['waypoints'], splice))
-            job = PlanJob(request, start_state=state_at(ex.trajectory, splice),
-                          stamp_ns=stamp_ns, splice_s=splice, kind='route',
-                          deadline_ns=stamp_ns - int(margin * 1e9), stop=ex,
-                          replan_info=info)
+            job = self._replan_job(request, ex, state_at(ex.trajectory, splice), info,
+                                   stamp_ns=stamp_ns, splice_s=splice, kind='route',
+                                   deadline_ns=stamp_ns - int(margin * 1e9))
             if self.submit(job) is None:   # queue full: the stop already sent runs
                 self._stopped(ex, request, 'the plan queue is full', info)
         else:
-            self._stopped(ex, request, 'no time to plan a route before the braking point '
-                          f'(planning estimate {self.planning_time.value():.3f} s)', info)
+            self._stopped(ex, request, 'no time to plan a route before the robot comes to '
+                          f'rest (planning estimate {estimate:.3f} s)', info)
 
     def _stopped(self, ex, request, why, info):
         """Report that the robot stops, then plan from the rest state."""
@@ -184,9 +233,63 @@ class ReplanningMixin:
             f'a new obstacle blocks the trajectory and {why}: the robot brakes to rest along '
             'its path; planning on from the rest state', request_id=request.get('request_id'))
             .report(), replan=dict(info, needed=True, stopped=True)))
-        self.submit(PlanJob(request, start_state={'q': ex.rest_q, 'derivatives': np.zeros((3, 5))},
-                            stamp_ns=rest_ns, kind='rest', stop=ex,
-                            replan_info=dict(info, after_stop=True)))
+        self.submit(self._replan_job(request, ex, {'q': ex.rest_q,
+                                                   'derivatives': np.zeros((3, 5))},
+                                     dict(info, after_stop=True), stamp_ns=rest_ns,
+                                     kind='rest'))
+
+    def _replan_job(self, request, ex, start_state, info, margin_scale=1.0, **kwargs):
+        """
+        Build a route or plan-from-rest job that keeps ``replan_clearance`` from new obstacles.
+
+        The obstacles the executing motion was not first planned against are grown by
+        ``replan_clearance`` (``replan.grown``): the replan keeps that room for the tracking
+        error, as a kept trajectory must; less where the start itself is closer (a stop that
+        could not rest that far), so that it stays outside. ``job.plain_request`` keeps them
+        as they came.
+        """
+        keys = obstacle_key_list(request['obstacles'])
+        new = [o for o, k in zip(request['obstacles'], keys) if k not in ex.planned]
+        margin = 0.0
+        if new:
+            model = CollisionModel(self.robot, [obstacle_from_dict(o, i)
+                                                for i, o in enumerate(new)])
+            room = float(model.clearance(np.asarray(start_state['q'], float)[None])[0])
+            margin = max(0.0, min(float(self.param('replan_clearance')) * margin_scale,
+                                  room - 1e-3))
+        obstacles = [o if k in ex.planned else grown(o, margin)
+                     for o, k in zip(request['obstacles'], keys)]
+        job = PlanJob(dict(request, obstacles=obstacles), start_state=start_state, stop=ex,
+                      replan_info=dict(info, margin_m=margin), **kwargs)
+        job.plain_request = request
+        return job
+
+    def _retry_rest(self, job, result):
+        """
+        Queue the plan from rest again, with the next seed, after a failure a seed can change.
+
+        The robot waits at rest, so time is not what limits this plan: a failed optimiser run
+        (a dense re-check by a few mm or a little jerk, a local optimum in collision) is
+        retried up to ``REST_ATTEMPTS`` times in all. Returns whether a retry was queued.
+        """
+        attempt = int((job.replan_info or {}).get('attempt', 1))
+        if result.ok or result.status not in RETRIED or attempt >= REST_ATTEMPTS:
+            return False
+        # The last attempt keeps half the margin from the new obstacles (one rest state next
+        # to the sphere failed with every seed at 1 cm and planned without the margin).
+        scale = 0.5 if attempt + 1 == REST_ATTEMPTS else 1.0
+        plain = job.plain_request or job.request
+        options = dict(job.request['options'])
+        options['seed'] = int(options.get('seed', 0)) + 1
+        retry = self._replan_job(dict(plain, options=options), job.stop, job.start_state,
+                                 dict(job.replan_info or {}, attempt=attempt + 1),
+                                 stamp_ns=job.stamp_ns, kind='rest', margin_scale=scale)
+        retry.plain_request = dict(plain, options=options)
+        retry.base_obstacles = job.base_obstacles
+        self.get_logger().info(f'plan from rest failed ({result.status.name}: '
+                               f'{result.message[:80]}); attempt {attempt + 1} of '
+                               f'{REST_ATTEMPTS} with seed {options["seed"]}')
+        return self.submit(retry) is not None
 
     def _supersede_replans(self):
         """Drop replans in progress: a new request replaces the executing goal."""
@@ -232,6 +335,8 @@ class ReplanningMixin:
             outdated = replan and job.scene_version != self.scene_version
         if outdated or (replan and job.cancel.is_set()):
             return   # the obstacles changed again: the newer reaction takes over
+        if job.kind == 'rest' and self._retry_rest(job, result):
+            return   # its report comes with the next attempt
         msg = None
         if result.ok and result.spline is not None and job.publish:
             msg = self._message(result.spline, job.request)   # before the deadline check
@@ -243,7 +348,7 @@ class ReplanningMixin:
             else:
                 route = {k: report[k] for k in ('status', 'error_code', 'message')}
             route['planning_s'] = report['replan']['planning_s']
-            self._stopped(job.stop, job.request, f"no route from the splice state in time "
+            self._stopped(job.stop, job.plain_request, f"no route from the splice state in time "
                           f"({route['message']})", dict(job.replan_info, route=route))
             return
         if result.ok and result.spline is not None and job.publish:
@@ -252,7 +357,8 @@ class ReplanningMixin:
                 stamp_ns = max(stamp_ns, self.now_ns()
                                + int(float(self.param('rest_start_delay')) * 1e9))
             start_ns = self._send(result.spline, stamp_ns, job.request, kind=job.kind,
-                                  base=job.base_obstacles, msg=msg)
+                                  base=job.base_obstacles, msg=msg,
+                                  checked=(job.plain_request or job.request).get('obstacles', []))
             report['start_time_ns'] = int(start_ns)
             if replan:
                 report['replan']['stamp_ns'] = int(start_ns)
@@ -273,14 +379,14 @@ class ReplanningMixin:
         self._publish_report(report)
 
     def _send(self, trajectory, stamp_ns, request, kind, base=None, rest_q=None,
-              brake_at=None, msg=None):
+              brake_at=None, msg=None, checked=None):
         """
         Publish a trajectory (a spline or a stop) and remember it as the executing one.
 
         ``stamp_ns`` None (a plan from rest): start at now + rest_start_delay, stamped
         explicitly (not 0, "on arrival"), so the robot and the planner agree on when it
         started, which every later splice relies on. The stamp is taken after the message is
-        built.
+        built. ``checked``: the obstacles it is known to clear (default the request's).
         """
         if msg is None:
             msg = self._message(trajectory, request)
@@ -291,9 +397,12 @@ class ReplanningMixin:
             previous = self.executing
             if base is None:
                 base = previous.base_obstacles if previous is not None else []
+            planned = obstacle_keys(request.get('obstacles', [])) if kind == 'plan' else \
+                previous.planned if previous is not None else set()
+            checked = request.get('obstacles', []) if checked is None else checked
             self.executing = executing = Executing(
-                trajectory, int(stamp_ns), request, list(base),
-                _obstacle_keys(request.get('obstacles', [])), kind, rest_q, brake_at)
+                trajectory, int(stamp_ns), request, list(base), obstacle_keys(checked),
+                kind, rest_q, brake_at, planned=planned)
         self.traj_pub.publish(msg)
         if kind != 'stop':
             # Ready before an obstacle comes: a stop then needs one FCL pass and a lookup.
@@ -302,50 +411,11 @@ class ReplanningMixin:
 
     def _brake_table(self, executing):
         try:
-            executing.brakes = BrakeTable(self.robot, executing.trajectory)
+            executing.brakes = BrakeTable(self.robot, executing.trajectory,
+                                          pause=lambda: self.reaction_done.wait(1.0))
         except Exception as exc:   # the exact search still works without the table
             self.get_logger().warning(f'brake table failed: {exc!r}')
 
     def _message(self, trajectory, request):
         period = float(request['options'].get('sample_period', 0.01))
         return conv.trajectory_message(self.robot, trajectory, period)
-
-
-@dataclasses.dataclass
-class Executing:
-    """
-    What the robot was last sent: ``trajectory`` (duration/evaluate) from ``start_ns``.
-
-    ``base_obstacles`` are the request's own (JSON) obstacles, kept through every replan;
-    ``checked`` the keys of the obstacles the trajectory is known to clear. A stop has its
-    ``rest_q`` and ``brake_at`` (its own time at which braking starts).
-    """
-
-    trajectory: object
-    start_ns: int
-    request: dict
-    base_obstacles: list
-    checked: set
-    kind: str = 'plan'
-    rest_q: Optional[np.ndarray] = None
-    brake_at: Optional[float] = None
-    brakes: object = None       # BrakeTable, computed in the background once sent
-
-
-def _obstacle_key_list(obstacles):
-    return [json.dumps(o, sort_keys=True) for o in obstacles]
-
-
-def _obstacle_keys(obstacles):
-    return set(_obstacle_key_list(obstacles))
-
-
-def _merge_obstacles(base, topic):
-    """Return the request's own obstacles then the topic's, without duplicates."""
-    out, seen = [], set()
-    for obstacle in list(base) + list(topic):
-        key = json.dumps(obstacle, sort_keys=True)
-        if key not in seen:
-            seen.add(key)
-            out.append(obstacle)
-    return out

@@ -215,14 +215,17 @@ def plan_stop(robot, spline, collision, tau_start, tau_contact, period, clearanc
             tau_brake, brake_s, ok = _latest_brake(exact, tau_start, tau_contact, period)
     brake_s = brake_s if brake_s is not None else float(BRAKE_TIMES[-1])
     trajectory = WarpedTrajectory(spline, BrakingWarp(tau_start, tau_brake - tau_start, brake_s))
+    rest = trajectory.evaluate(np.array([[trajectory.warp.duration]]), 0)[0, 0, 0]
     if profile is not None:
+        # The old path's samples from the start to the rest point, and the rest point itself
+        # (the next sample lies beyond it: the first one closer than ``clearance``).
         t, gaps = profile
-        inside = (t >= tau_start - 1e-9) & (t <= trajectory.warp.tau_end + period)
-        gap = float(gaps[inside].min()) if inside.any() else float('inf')
+        inside = (t >= tau_start - 1e-9) & (t <= trajectory.warp.tau_end + 1e-9)
+        gap = min(float(gaps[inside].min()) if inside.any() else float('inf'),
+                  float(collision.clearance(rest[None])[0]))
     else:
         # Up to the brake it is the old trajectory, checked by first_contact; check the brake.
         _, gap = first_contact(trajectory, collision, tau_brake - tau_start, period, clearance)
-    rest = trajectory.evaluate(np.array([[trajectory.warp.duration]]), 0)[0, 0, 0]
     return StopPlan(trajectory=trajectory, tau_start=tau_start, tau_brake=tau_brake,
                     brake_s=brake_s, rest_q=rest, rest_clearance=gap,
                     before_contact=ok and gap >= clearance)
@@ -258,12 +261,17 @@ class BrakeTable:
     Shortest braking times along a trajectory, computed once, looked up when it matters.
 
     ``at(tau)`` is the larger of the two neighbouring grid values (braking times vary
-    slowly); :func:`plan_stop` re-checks its choice exactly.
+    slowly); :func:`plan_stop` re-checks its choice exactly. ``pause()``, when given, is
+    called before each grid point (the node waits there while it reacts to an obstacle).
     """
 
-    def __init__(self, robot, spline, step=0.05):
+    def __init__(self, robot, spline, step=0.05, pause=None):
         self.taus = published_times(float(spline.duration[0]), step)
-        values = [shortest_brake(robot, spline, float(tau)) for tau in self.taus]
+        values = []
+        for tau in self.taus:
+            if pause is not None:
+                pause()   # lets a reaction in progress have the CPU (the GIL) to itself
+            values.append(shortest_brake(robot, spline, float(tau)))
         self.values = np.array([np.inf if v is None else v for v in values])
 
     def at(self, tau):

@@ -19,6 +19,7 @@ from rpc_planning.core.planning.evaluator import OBJECTIVES
 from rpc_planning.core.planning.optim import ALGORITHMS, TOL_COV, TOL_FP
 
 DEGREES = (5, 7)   # B-spline degrees: 5 (Gasparetto-Zanotto), 7 (Liu et al.), section 5.2
+TRAJECTORY_TYPES = ('bspline', 't7m')   # T5/T7 (section 5.2) and T7M (section 6.3.2)
 _UNSET: Any = object()
 
 
@@ -93,9 +94,10 @@ def check_value(spec: OptionSpec, value: Any) -> Optional[str]:
     if spec.kind is list:
         if not isinstance(value, (list, tuple)) or \
                 (spec.length is not None and len(value) != spec.length):
-            return f'{name} needs {spec.length} numbers'
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
-            return f'{name} needs {spec.length} finite numbers'
+            return f'{name} needs {spec.length or "a list of"} numbers'
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                   for v in value):
+            return f'{name} needs {spec.length or "a list of"} finite numbers'
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or \
             (spec.kind is int and not float(value).is_integer()):
@@ -124,6 +126,10 @@ class PlanOptions:
                             str, 'sections 2.7.3-2.7.5; docs/trajectory.md', choices=ALGORITHMS)
     degree: int = option(5, 'B-spline degree (5: Gasparetto-Zanotto, 7: Liu et al.)', int,
                          'section 5.2', choices=DEGREES)
+    trajectory_type: str = option('bspline', 'bspline (T5/T7 of the thesis, degree from '
+                                  '`degree`) or t7m (Missiaggia/Simon C3 septic spline, '
+                                  'degree 7; core/planning/t7m.py)', str,
+                                  'sections 5.2, 6.3.2', choices=TRAJECTORY_TYPES, node=False)
     objective: str = option('force', 'force, force_inertial, time, time_jerk or '
                             'force_thesis_code (Table 6.19 reconstruction)', str,
                             'Eq. 5.45 with Eq. 5.50', choices=OBJECTIVES)
@@ -154,6 +160,12 @@ class PlanOptions:
                           minimum=0.0, maximum=0.5)
     path_only: bool = option(False, 'stop after the intermediate-point path', bool,
                              node=False)
+    intervals: Optional[list] = option(None, 'fixed time intervals h_i [s] between the joint '
+                                       'waypoints (n_waypoints - 1 positive numbers): no '
+                                       'optimisation, the spline at this timing is checked and '
+                                       'reported (a published timing, e.g. the '
+                                       't5_roundtrip_table_6_19 scenario)', list, 'Eq. 5.46',
+                                       node=False)
     start: str = option('current', 'start state: current (the measured joint_states, as '
                         "MoveIt's current-state monitor; a transfer to the first waypoint is "
                         'prepended when it is farther than start_tolerance) or first_waypoint',
@@ -202,6 +214,9 @@ def options_schema() -> dict:
         entry: dict = {'description': spec.text}
         if spec.choices is not None:
             entry['enum'] = list(spec.choices)
+        elif spec.kind is list:
+            entry.update(type='array', minItems=spec.length or 1, maxItems=spec.length or 63,
+                         items={'type': 'number', 'exclusiveMinimum': 0.0})
         elif spec.kind is bool:
             entry['type'] = 'boolean'
         else:

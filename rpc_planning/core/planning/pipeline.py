@@ -7,6 +7,7 @@ that says what to change; no exception escapes :func:`plan` for bad input.
 """
 import dataclasses
 import time
+import types
 from typing import Any, Callable, Optional
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from rpc_planning.core import validation
 from rpc_planning.core.errors import IKError, InvalidInputError, RpcPlanningError, Status
 from rpc_planning.core.model.robot import RpcRobot
-from rpc_planning.core.planning import budget, optim, warm
+from rpc_planning.core.planning import budget, gradients, optim, warm
 from rpc_planning.core.planning.evaluator import LogScaledProblem, TrajectoryEvaluator
 from rpc_planning.core.planning.obstacles import LINK_HALF_WIDTH, CollisionModel, \
     obstacle_from_dict
@@ -22,8 +23,9 @@ from rpc_planning.core.planning.optim.slsqp import feasible_start
 from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.path_search import check_waypoints, plan_waypoint_path
 from rpc_planning.core.planning.regions import JointSpaceCollision
-from rpc_planning.core.planning.repair import check_and_repair, describe_candidate
+from rpc_planning.core.planning.repair import MAX_ROUNDS, check_and_repair, describe_candidate
 from rpc_planning.core.planning.result import STATUS_FAILURES, Failure, PlanResult
+from rpc_planning.core.planning.t7m import T7MEvaluator
 from rpc_planning.core.planning.validity import ValidityChecker
 from rpc_planning.core.planning.waypoints import resolve_from, resolve_waypoints
 from rpc_planning.core.planning.verify import verify
@@ -288,10 +290,12 @@ def _optimise(context, inflate):
     robot, options = context.robot, context.options
     checks = [] if inflate is None else [JointSpaceCollision(robot, o, inflate=inflate)
                                          for o in context.obstacles if _has_sector(o)]
-    evaluator = TrajectoryEvaluator(robot, context.waypoints, degree=options.degree,
-                                    objective=options.objective, n_samples=options.n_samples,
-                                    collision_checks=checks,
-                                    start_derivatives=context.start_derivatives)
+    kind = T7MEvaluator if options.trajectory_type == 't7m' else TrajectoryEvaluator
+    evaluator = kind(robot, context.waypoints, degree=options.degree,
+                     objective=options.objective, n_samples=options.n_samples,
+                     collision_checks=checks, start_derivatives=context.start_derivatives)
+    if options.intervals is not None:
+        return _fixed_timing(context, evaluator)
     bounds = evaluator.interval_bounds()
     problem = LogScaledProblem(evaluator.problem(), bounds)
     name = options.algorithm
@@ -351,6 +355,25 @@ def _optimise(context, inflate):
         return _finish(context, evaluator, h, result, timing, algorithm, problem)
 
 
+def _fixed_timing(context, evaluator):
+    """No optimisation: check and report the spline at the request's ``intervals``."""
+    h = np.asarray(context.options.intervals, dtype=float)
+    n_int = len(context.waypoints) - 1
+    if h.shape != (n_int,) or np.any(h <= 0.0):
+        raise InvalidInputError(f'options.intervals needs {n_int} positive numbers (one per '
+                                f'gap between the {n_int + 1} waypoints), got {h.size}; a '
+                                'path stage (obstacles) changes the number of waypoints, so '
+                                'fixed intervals need joint waypoints without obstacles')
+    # The optimiser's value at the optimiser's sampling (n_samples), as for an optimised plan.
+    result = types.SimpleNamespace(objective=float(evaluator(h[None]).objective[0]))
+    timing = {'path_s': context.path_s, 'total_s': 0.0,
+              'trajectory_s': time.perf_counter() - context.trajectory_started}
+    algorithm = {'name': 'fixed_intervals', 'seed': context.options.seed, 'iterations': 0,
+                 'evaluations': 1, 'stop_reason': 'fixed intervals (options.intervals)'}
+    with budget.stage('the dense re-check'):
+        return _finish(context, evaluator, h, result, timing, algorithm, max_rounds=0)
+
+
 def _dense_check(evaluator, h, sample_period, collision=None):
     """Check intervals h as published (verify.verify)."""
     return verify(evaluator, evaluator.splines(h[None]), sample_period, collision)
@@ -362,28 +385,35 @@ def _reoptimiser(problem, seed):
 
     The default optimiser ('gradient', gradients.py) warm-started from them: SLSQP with the
     compiled kernel's batched derivatives (the back-offs the repair raised are read at every
-    call), one cold start, and a seeded PSO (100 iterations) when neither ends feasible. The
-    same for every algorithm: only the repair's local search, 10-100x faster than SLSQP and
-    PSO on the NumPy evaluator (random089 of bench_trajectory_stage.py: 93 s -> 1 s).
+    call), the cold starts of a first run (gradients.STARTS) and, when the warm start ends
+    infeasible, the seeded PSO (100 iterations) as well: the cold starts may find only a poor
+    island (random056 `time` of bench_trajectory_stage.py: 6.42 s without it, 2.87 s with it).
+    The same for every algorithm: it is only the repair's local search, 10-100x faster than
+    SLSQP and PSO on the NumPy evaluator (random089 `force`: 101 s -> 16 s).
     """
     def reoptimise(h):
         u0 = np.clip(problem.to_unit(h), 0.0, 1.0)
         rng = np.random.default_rng(int(seed))
         res = optim.get('gradient')(problem, problem.bounds, rng,
                                     optim.settings_for('gradient', warm_start=u0,
+                                                       starts=gradients.STARTS,
+                                                       search_if_warm_fails=True,
                                                        iterations=100))
         return problem.to_intervals(res.x) if res.x is not None and res.feasible else None
     return reoptimise
 
 
-def _finish(context, evaluator, h, result, timing, algorithm, problem=None):
+def _finish(context, evaluator, h, result, timing, algorithm, problem=None,
+            max_rounds=MAX_ROUNDS):
     # The final check runs on the trajectory as published (the one grid, the exact spline and
-    # the controller's quintics), and every constraint family has a repair (repair.py).
+    # the controller's quintics), and every constraint family has a repair (repair.py);
+    # fixed intervals (options.intervals) are checked as given (max_rounds=0).
     robot = context.robot
     outcome = check_and_repair(evaluator, h, context.options.sample_period, context.collision,
                                reoptimise=None if problem is None else
                                _reoptimiser(problem, context.options.seed),
-                               check=lambda *args: _dense_check(*args))
+                               check=lambda *args: _dense_check(*args),
+                               max_rounds=max_rounds)
     ver, spline = outcome.verification, outcome.spline
     pts = ver.points
     duration = float(spline.duration[0])

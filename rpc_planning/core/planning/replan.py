@@ -9,8 +9,9 @@ ROS-free; the planner node calls it when the obstacle set changes while a trajec
 * The stop, when the remaining trajectory comes too close, is in ``braking`` (``plan_stop``,
   ``BrakeTable``, ``restart_stop``).
 * :func:`start_from`, :func:`remaining_waypoints` and :func:`state_at` set up the replan
-  (its start state and the waypoints still ahead), :class:`PlanningTimeEstimate` the planning
-  time reserved before a splice.
+  (its start state and the waypoints still ahead), :func:`grown` the margin it keeps from
+  the new obstacles, :class:`PlanningTimeEstimate` the planning time reserved before a
+  splice.
 """
 import numpy as np
 
@@ -157,21 +158,39 @@ class PlanningTimeEstimate:
     Planning time to reserve before a splice, from the measured planning times.
 
     The estimate is ``factor`` times the largest of the last ``window`` measurements (in the
-    node's clock, so sim time under ``use_sim_time``), at least ``floor``.
+    node's clock, so sim time under ``use_sim_time``), at least ``floor``. Replans (from a
+    splice or a rest state, ``kind`` 'route' or 'rest') are estimated from replans once one
+    has been measured: a replan starts from a known path and plans in a fraction of a full
+    plan's time (docs/benchmarks.md, "Replan latency"), so full plans would reserve too much
+    and leave no route before the braking point. Until then, from every plan. Routes are
+    estimated from routes once one has been measured: a route from a moving state took 0.08
+    to 1.3 s where a plan from rest took 0.1 s (docs/loop.md), and a plan from rest that took
+    16 s under load had kept every route from being tried for the next five reactions.
     """
+
+    REPLAN_KINDS = ('route', 'rest')
 
     def __init__(self, initial, factor=1.5, window=5, floor=0.05):
         self.samples = []
+        self.replan_samples = []
+        self.route_samples = []
         self.initial = float(initial)
         self.factor = float(factor)
         self.window = int(window)
         self.floor = float(floor)
 
-    def add(self, seconds):
+    def add(self, seconds, kind='plan'):
         self.samples = (self.samples + [float(seconds)])[-self.window:]
+        if kind in self.REPLAN_KINDS:
+            self.replan_samples = (self.replan_samples + [float(seconds)])[-self.window:]
+        if kind == 'route':
+            self.route_samples = (self.route_samples + [float(seconds)])[-self.window:]
 
-    def value(self):
-        base = max(self.samples) if self.samples else self.initial
+    def value(self, kind='plan'):
+        choices = [self.route_samples if kind == 'route' else [],
+                   self.replan_samples if kind in self.REPLAN_KINDS else [], self.samples]
+        samples = next((c for c in choices if c), [])
+        base = max(samples) if samples else self.initial
         return max(self.floor, self.factor * base)
 
 
@@ -212,6 +231,28 @@ def start_from(robot, request, q_now, tolerance):
             waypoints[key] = [head] + [list(p) for p in waypoints[key]]
     out = dict(request, waypoints=waypoints)
     return out, {'q': q_now, 'derivatives': np.zeros((3, 5))}, info
+
+
+def grown(obstacle, margin):
+    """
+    Return an obstacle entry (request dict) grown by ``margin`` [m] on every side.
+
+    Sphere and cylinder radii grow by ``margin``, edges and the cylinder's height by twice
+    it: a superset of the points within ``margin`` of the obstacle.
+    """
+    out = dict(obstacle)
+    if margin <= 0:
+        return out
+    kind = out.get('type')
+    if kind in ('sphere', 'cylinder'):
+        out['radius'] = float(out['radius']) + margin
+    if kind == 'cylinder':
+        out['height'] = float(out['height']) + 2 * margin
+    elif kind == 'cube':
+        out['edge'] = float(out['edge']) + 2 * margin
+    elif kind == 'box':
+        out['size'] = [float(v) + 2 * margin for v in out['size']]
+    return out
 
 
 def remaining_waypoints(robot, trajectory, waypoints, t_from, period=0.01):
