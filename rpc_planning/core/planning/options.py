@@ -203,8 +203,15 @@ class PlanOptions:
         return cls(**fields)
 
     def to_dict(self) -> dict:
-        """Return the options as a plain mapping (``PlanResult.options``)."""
-        return dataclasses.asdict(self)
+        """
+        Return the options as a plain mapping (``PlanResult.options``).
+
+        Scalars as they are and ``intervals`` as a new list: what ``dataclasses.asdict``
+        gives, without its recursive deep copy (0.9 ms of a 14 ms path-only plan, issue 12).
+        """
+        return {f.name: list(value) if isinstance(value := getattr(self, f.name),
+                                                  (list, tuple)) else value
+                for f in dataclasses.fields(self)}
 
 
 def options_schema() -> dict:
