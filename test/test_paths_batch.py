@@ -182,3 +182,24 @@ def test_continuous_verdicts_hold_between_the_samples(robot, rng):
             dense = np.concatenate([q, q_a + t * (q_b - q_a)])
             assert model.clearance(dense).min() >= -1e-9
     assert accepted > 10, accepted
+
+
+def test_compiled_continuous_verdicts_are_the_numpy_loops(robot, rng):
+    """
+    continuous_valid's compiled halving gives the NumPy loop's verdict on every segment.
+
+    Sampled-valid segments and the others (whose halving meets contacts: False verdicts,
+    and midpoints whose bound needs FCL, where the NumPy loop takes over).
+    """
+    verdicts = []
+    for _ in range(10):
+        obstacles = [obstacle_from_dict(e, i) for i, e in
+                     enumerate(random_obstacles(rng, 4, CENTRES))]
+        checker = ValidityChecker(robot, obstacles)
+        for _ in range(8):
+            centre = CENTRES[rng.integers(len(CENTRES))]
+            a, b = centre + rng.normal(0, 0.08, (2, 3))
+            compiled = continuous_valid(checker, a, b)
+            assert compiled == continuous_valid(checker, a, b, compiled=False), (a, b)
+            verdicts.append(compiled)
+    assert sum(verdicts) > 10 and len(verdicts) - sum(verdicts) > 0, verdicts

@@ -399,3 +399,156 @@ def outermost_blocked(grid, ik, box, limits, levers, margin, fixed_rot, fixed_po
                 certified_below = low - margin
                 last_q[:] = q[0]
     return last, outer
+
+
+@numba.njit(cache=True, nogil=True)
+def bisect_clear(s, q, low, cartesian, a, b, horizontal, floor, ik, levers, margin, resolution,
+                 fixed_rot, fixed_pos, revolute, frames, offsets, halves, radii, sections,
+                 centres, bounds, kinds, extents):
+    """
+    Halve the intervals between samples q (m, 5) at s (m,) of one line until they are clear.
+
+    ``validity_batch.continuous_valid``'s loop for one line (the tool-tip line a-b (3,)
+    when ``cartesian``, else the joint-space line a-b (5,)), depth first instead of level by
+    level: the same intervals are halved, so the same verdict. low (m,): the samples'
+    clearance floors minus the margin. An interval (s_i, s_j) is clear when
+    c_i + c_j >= the link-point motion between its ends (``levers``; along the tool-tip
+    line levers[2] is replaced by the horizontal distance ``horizontal`` times s_j - s_i)
+    or that motion is at most ``floor``; else its midpoint's floor is computed from the
+    bounds (refined up to ``resolution``, as ``_clearance_floor``).
+
+    Returns
+    -------
+    int
+        1 clear, 0 a midpoint has a sure contact (a bound of -inf: not clear), 2 a
+        midpoint's bound is below ``margin`` (its exact clearance needs FCL: the caller
+        decides).
+
+    """
+    m = q.shape[0]
+    capacity = 64 if m < 32 else 2 * m
+    s_l = np.empty(capacity)
+    s_r = np.empty(capacity)
+    q_l = np.empty((capacity, 5))
+    q_r = np.empty((capacity, 5))
+    c_l = np.empty(capacity)
+    c_r = np.empty(capacity)
+    top = 0
+    for i in range(m - 1, 0, -1):          # the first interval on top
+        s_l[top], s_r[top] = s[i - 1], s[i]
+        q_l[top], q_r[top] = q[i - 1], q[i]
+        c_l[top], c_r[top] = low[i - 1], low[i]
+        top += 1
+    rots = np.empty((5, 1, 3, 3))
+    poss = np.empty((5, 1, 3))
+    out = np.empty((1, frames.shape[0], centres.shape[0]))
+    q_mid = np.empty((1, 5))
+    point = np.empty(3)
+    while top > 0:
+        top -= 1
+        moved = 0.0
+        for d in range(5):
+            if not (cartesian and d == 2):
+                moved += abs(q_r[top, d] - q_l[top, d]) * levers[d]
+        if cartesian:
+            moved += (s_r[top] - s_l[top]) * horizontal * levers[2]
+        if c_l[top] + c_r[top] >= moved or moved <= floor:
+            continue
+        mid = 0.5 * (s_l[top] + s_r[top])
+        if cartesian:
+            for d in range(3):
+                point[d] = a[d] + mid * (b[d] - a[d])
+            _ik(point, ik, q_mid[0])
+        else:
+            for d in range(5):
+                q_mid[0, d] = a[d] + mid * (b[d] - a[d])
+        link_frames(q_mid, fixed_rot, fixed_pos, revolute, rots, poss)
+        lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, bounds,
+                     kinds, extents, resolution, out)
+        c_mid = np.inf
+        for j in range(frames.shape[0]):
+            for k in range(centres.shape[0]):
+                c_mid = min(c_mid, out[0, j, k])
+        if c_mid < margin:
+            return 0 if c_mid == -np.inf else 2
+        c_mid -= margin
+        if top + 2 > capacity:
+            capacity *= 2
+            s_l = np.concatenate((s_l, np.empty(capacity - s_l.shape[0])))
+            s_r = np.concatenate((s_r, np.empty(capacity - s_r.shape[0])))
+            c_l = np.concatenate((c_l, np.empty(capacity - c_l.shape[0])))
+            c_r = np.concatenate((c_r, np.empty(capacity - c_r.shape[0])))
+            q_l = np.concatenate((q_l, np.empty((capacity - q_l.shape[0], 5))))
+            q_r = np.concatenate((q_r, np.empty((capacity - q_r.shape[0], 5))))
+        # the right half pushed above, the left half in place
+        s_l[top + 1], s_r[top + 1], c_l[top + 1], c_r[top + 1] = mid, s_r[top], c_mid, c_r[top]
+        q_l[top + 1], q_r[top + 1] = q_mid[0], q_r[top]
+        s_r[top], c_r[top] = mid, c_mid
+        q_r[top] = q_mid[0]
+        top += 2
+    return 1
+
+
+@numba.njit(cache=True, nogil=True)
+def continuous_clear(a, b, floor, ik, levers, margin, resolution, fixed_rot, fixed_pos,
+                     revolute, frames, offsets, halves, radii, sections, centres, bounds,
+                     kinds, extents):
+    """
+    ``validity_batch.continuous_valid`` by the bounds alone, for the tool-tip segment a-b.
+
+    The samples of both lines as ``ValidityChecker`` takes them (np.linspace steps no
+    longer than ``resolution`` along the tool-tip line, and along the joint-space line by
+    ``levers``), their clearance floors from the bounds (refined up to ``resolution``), then
+    ``bisect_clear`` on each line. 1 clear, 0 not clear, 2 a sample's or a midpoint's bound
+    is below ``margin`` (FCL needed: the caller decides).
+    """
+    q_a = np.empty(5)
+    q_b = np.empty(5)
+    _ik(a, ik, q_a)
+    _ik(b, ik, q_b)
+    length = 0.0
+    travel = 0.0
+    for d in range(3):
+        length += (b[d] - a[d]) ** 2
+    for d in range(5):
+        travel += abs(q_b[d] - q_a[d]) * levers[d]
+    horizontal = math.hypot(b[0] - a[0], b[1] - a[1])
+    point = np.empty(3)
+    for line in range(2):
+        n = max(2, int(math.ceil((math.sqrt(length) if line == 0 else travel) /
+                                 resolution)) + 1)
+        s = np.empty(n)
+        q = np.empty((n, 5))
+        step = 1.0 / (n - 1)
+        for i in range(n):                  # np.linspace(0, 1, n)
+            s[i] = i * step if i < n - 1 else 1.0
+            if line == 0:
+                for d in range(3):
+                    point[d] = a[d] + s[i] * (b[d] - a[d])
+                _ik(point, ik, q[i])
+            else:
+                for d in range(5):
+                    q[i, d] = q_a[d] + s[i] * (q_b[d] - q_a[d])
+        rots = np.empty((5, n, 3, 3))
+        poss = np.empty((5, n, 3))
+        out = np.empty((n, frames.shape[0], centres.shape[0]))
+        link_frames(q, fixed_rot, fixed_pos, revolute, rots, poss)
+        lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, bounds,
+                     kinds, extents, resolution, out)
+        low = np.empty(n)
+        for i in range(n):
+            c = np.inf
+            for j in range(frames.shape[0]):
+                for k in range(centres.shape[0]):
+                    c = min(c, out[i, j, k])
+            if c < margin:
+                return 2
+            low[i] = c - margin
+        verdict = bisect_clear(s, q, low, line == 0, a if line == 0 else q_a,
+                               b if line == 0 else q_b, horizontal, floor, ik, levers,
+                               margin, resolution, fixed_rot, fixed_pos, revolute, frames,
+                               offsets, halves, radii, sections, centres, bounds, kinds,
+                               extents)
+        if verdict != 1:
+            return verdict
+    return 1

@@ -17,6 +17,8 @@ test_paths.py checks that.
 """
 import numpy as np
 
+from rpc_planning.core.planning import budget
+from rpc_planning.core.planning._validity_kernel import continuous_clear
 from rpc_planning.core.planning.validity import LEVERS, RESOLUTION
 
 
@@ -185,7 +187,7 @@ def _clearance_floor(checker, q):
     return low
 
 
-def continuous_valid(checker, a, b, floor=1e-6):
+def continuous_valid(checker, a, b, floor=1e-6, compiled=True):
     """
     Check a valid segment between its samples: True when no link can touch there.
 
@@ -201,10 +203,25 @@ def continuous_valid(checker, a, b, floor=1e-6):
     monotonically, d3 (the distance from the base axis) need not, so its part of the motion
     is bounded by the horizontal distance of the two tool-tip points (d3 is 1-Lipschitz in
     it), which makes the motion to and from any point between at most the bound used.
+
+    ``compiled``: first ``_validity_kernel.continuous_clear`` (the same samples and
+    intervals, the halving depth first; bounds only), and the NumPy loops below only where
+    a sample or a midpoint needs FCL; False: the NumPy loops always (the reference,
+    test_paths_batch.py).
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if not checker.obstacles:
         return True
+    if compiled:
+        budget.check('the collision checks')
+        verdict = continuous_clear(
+            np.ascontiguousarray(a), np.ascontiguousarray(b), float(floor), checker._ik_params,
+            LEVERS, checker.margin, RESOLUTION,
+            checker._fixed_rot, checker._fixed_pos, checker._revolute, checker._frames,
+            checker.offsets, checker._halves, checker._radii, checker._sections,
+            checker.centres, checker.bounds, checker.kinds, checker.extents)
+        if verdict != 2:
+            return bool(verdict)
     q_a, q_b = checker.ik(np.array([a, b]))
     lines = [(checker.ik(a + checker._samples(np.linalg.norm(b - a)) * (b - a)), True),
              (checker.joint_samples(q_a, q_b), False)]
