@@ -9,6 +9,7 @@ caps of docs/reliability.md ("Bounds"); option ranges live in
 block); the schema (msg_schemas/plan_request.schema.json) carries the same numbers for the
 checks JSON Schema can express.
 """
+import functools
 import math
 
 import numpy as np
@@ -118,6 +119,13 @@ def check_waypoints(waypoints, robot):
             check_tool_angles(waypoints['tool_angles'], robot)
 
 
+@functools.lru_cache(maxsize=1)
+def _option_specs():
+    """Map option names to the :class:`PlanOptions` specs (fixed at import: built once)."""
+    from rpc_planning.core.planning.options import PlanOptions, option_specs
+    return {spec.name: spec for spec in option_specs(PlanOptions)}
+
+
 def check_options(options):
     """
     Check every entry of ``options`` against :class:`PlanOptions`.
@@ -125,10 +133,10 @@ def check_options(options):
     Its ranges, finiteness, odd
     n_samples) and the joint memory cap; None values mean "default".
     """
-    from rpc_planning.core.planning.options import PlanOptions, check_value, option_specs
+    from rpc_planning.core.planning.options import check_value
     if not isinstance(options, dict):
         raise InvalidInputError(f'options must be an object, got {type(options).__name__}')
-    specs = {spec.name: spec for spec in option_specs(PlanOptions)}
+    specs = _option_specs()
     for name, value in options.items():
         spec = specs.get(name)
         if spec is None:

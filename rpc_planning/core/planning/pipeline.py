@@ -58,6 +58,13 @@ class PlanContext:
     path_s: float = 0.0
     trajectory_started: float = 0.0
     warm_start: Optional[dict] = None
+    _options_dict: Optional[dict] = None
+
+    def options_dict(self):
+        """``options.to_dict()``, built once per plan (the path stage and the result read it)."""
+        if self._options_dict is None:
+            self._options_dict = self.options.to_dict()
+        return self._options_dict
 
     def result(self, status, message, failure=None, **fields):
         """Build a :class:`PlanResult` with this plan's id and its total time stamped now."""
@@ -205,7 +212,7 @@ def _plan(context, request):
             return context.result(*refusal, STATUS_FAILURES.get(refusal[0]))
         with budget.stage('the path stage'):
             path, q_path, leg = plan_waypoint_path(
-                robot, checker, request['waypoints'], q_way, obstacles, options.to_dict(),
+                robot, checker, request['waypoints'], q_way, obstacles, context.options_dict(),
                 budget.stop_with_deadline(context.should_stop, 'the path stage'))
         if leg is not None:
             failure = Failure.NO_PATH if leg.status is Status.PLANNING_FAILED else \
@@ -222,7 +229,7 @@ def _plan(context, request):
     context.waypoints, context.path = q_way, path
     if options.path_only:
         result = context.result(Status.OK, 'path planned (path only)', path=path,
-                                options=options.to_dict())
+                                options=context.options_dict())
         result.timing['path_s'] = context.path_s
         return result
 
@@ -448,7 +455,7 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None,
         planned.contact_time = float(ver.findings['collision'].time)
     else:
         planned = context.result(Status.OK, 'trajectory planned',
-                                 options=context.options.to_dict(), **common)
+                                 options=context.options_dict(), **common)
     planned.spline = spline
     # The trajectory stage's time includes the final check and its repairs (and, after via
     # points, the earlier rounds).

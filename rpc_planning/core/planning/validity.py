@@ -59,6 +59,29 @@ def _capsules():
     return out
 
 
+def _link_tables():
+    """
+    Build the capsules' tables of the kernels, fixed by LINK_GEOMETRY (once, shared).
+
+    Offsets (L, 3) of the capsule centres in their frames, frame indices (L,), half lengths
+    and radii (L,), half extents (L, 2) of each link's section across its axis (0: a
+    sphere, no prism).
+    """
+    capsules = _capsules()
+    tables = (np.array([LINK_GEOMETRY[i][2] for i, _, _ in capsules], dtype=float),
+              np.array([i for i, _, _ in capsules]),
+              np.array([h for _, h, _ in capsules], dtype=float),
+              np.array([r for _, _, r in capsules], dtype=float),
+              np.array([(0.0, 0.0) if LINK_GEOMETRY[i][0] == 'sphere' else
+                        np.asarray(LINK_GEOMETRY[i][1][:2]) / 2
+                        if LINK_GEOMETRY[i][0] == 'box' else
+                        (LINK_GEOMETRY[i][1][0],) * 2 for i, _, _ in capsules], dtype=float))
+    return tables
+
+
+_LINK_TABLES = _link_tables()
+
+
 class ValidityChecker:
     """
     Validity of points, configurations and segments against one obstacle set.
@@ -88,7 +111,7 @@ class ValidityChecker:
         self.margin = float(margin)
         self.resolution = float(resolution)
         self.capsules = _capsules()
-        self.offsets = np.array([LINK_GEOMETRY[i][2] for i, _, _ in self.capsules])
+        self.offsets, self._frames, self._halves, self._radii, self._sections = _LINK_TABLES
         self.centres = np.array([o.position for o in self.obstacles]).reshape(-1, 3)
         # Circumscribed sphere of each obstacle (m).
         self.bounds = np.array([o.size[0] / 2 if o.kind == 'sphere' else
@@ -97,15 +120,6 @@ class ValidityChecker:
         self.kinds = np.array([{'sphere': SPHERE, 'cylinder': CYLINDER}.get(o.kind, BOX)
                                for o in self.obstacles], dtype=np.int64)
         self.extents = np.array([o.size / 2 for o in self.obstacles]).reshape(-1, 3)
-        self._frames = np.array([i for i, _, _ in self.capsules])
-        self._halves = np.array([h for _, h, _ in self.capsules], dtype=float)
-        self._radii = np.array([r for _, _, r in self.capsules], dtype=float)
-        # Half extents of each link's section across its axis (0: a sphere, no prism).
-        self._sections = np.array([(0.0, 0.0) if LINK_GEOMETRY[i][0] == 'sphere' else
-                                   np.asarray(LINK_GEOMETRY[i][1][:2]) / 2
-                                   if LINK_GEOMETRY[i][0] == 'box' else
-                                   (LINK_GEOMETRY[i][1][0],) * 2 for i, _, _ in self.capsules],
-                                  dtype=float)
         # F_0 = identity, then RpcRobot's fixed transforms F_1 .. F_4 (see its joint_frames).
         fixed = [(np.eye(3), np.zeros(3))] + list(robot.fixed_transforms[:4])
         self._fixed_rot = np.array([f[0] for f in fixed], dtype=float)
