@@ -217,7 +217,9 @@ class ValidityChecker:
         bound, until the next bound exceeds the smallest distance found. The bounds are
         refined (prism, capsule against the solid) up to an upper estimate of the minima,
         the FCL distance of each group's lowest pair, so that a vertical tool's pairs with
-        a box or a cylinder, whose prism bound is their distance, need no FCL call.
+        a box or a cylinder, whose prism bound is their distance, need no FCL call. A pair
+        of a configuration met before (the same floats: a path's vertex is also the end of
+        its segments' lines) reuses that FCL distance.
 
         Parameters
         ----------
@@ -233,6 +235,7 @@ class ValidityChecker:
             Negative = penetration depth.
 
         """
+        q = np.ascontiguousarray(q, dtype=float)
         rots, poss = self.frames(q)
         per_sample = len(self.capsules) * len(self.obstacles)
         sizes = np.full(groups, len(q) // groups) if np.isscalar(groups) else \
@@ -241,8 +244,16 @@ class ValidityChecker:
         bound = self._lower_bounds(rots, poss).reshape(-1)
         spans = [slice(f * per_sample, (f + n) * per_sample) for f, n in zip(firsts, sizes)]
         seeds = [int(np.argmin(bound[span])) for span in spans]
-        best = np.array([self._pair_distance(f, flat, rots, poss, per_sample)
-                         for f, flat in zip(firsts, seeds)])
+        known = {}                      # (configuration's bytes, pair) -> FCL distance
+
+        def distance(first, flat):
+            n, pair = divmod(flat, per_sample)
+            key = (q[first + n].tobytes(), pair)
+            if key not in known:
+                known[key] = self._pair_distance(first, flat, rots, poss, per_sample)
+            return known[key]
+
+        best = np.array([distance(f, flat) for f, flat in zip(firsts, seeds)])
         if best.max() > self.margin:
             bound = self._lower_bounds(rots, poss, best.max()).reshape(-1)
         for g, span in enumerate(spans):
@@ -251,8 +262,7 @@ class ValidityChecker:
                 if group[flat] >= best[g]:
                     break
                 if flat != seeds[g]:
-                    best[g] = min(best[g], self._pair_distance(firsts[g], int(flat), rots,
-                                                               poss, per_sample))
+                    best[g] = min(best[g], distance(firsts[g], int(flat)))
         return best
 
     def _pair_distance(self, first, flat, rots, poss, per_sample):

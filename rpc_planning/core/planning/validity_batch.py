@@ -167,9 +167,13 @@ def path_clearances(checker, nodes, joint=False, n=11, q_nodes=None):
         return [float(c) for c in checker.clearance(q_nodes)], []
     s = np.linspace(0.0, 1.0, n)[None, :, None]
     line_q = nodes if joint else checker.ik(nodes)
+    # Each line ends exactly at the next vertex (a + 1 * (b - a) may differ from b in the
+    # last bit), so that group_clearances reuses the vertices' FCL distances.
     parts = [line_q[:-1, None] + s * (line_q[1:] - line_q[:-1])[:, None]]
+    parts[0][:, -1] = line_q[1:]
     if not joint:
         line = nodes[:-1, None] + s * (nodes[1:] - nodes[:-1])[:, None]
+        line[:, -1] = nodes[1:]
         parts.append(checker.ik(line.reshape(-1, 3)).reshape(len(nodes) - 1, n, 5))
     q = np.concatenate(parts, axis=1)                           # (m - 1, samples, 5)
     sizes = [1] * len(nodes) + [q.shape[1]] * len(q)
