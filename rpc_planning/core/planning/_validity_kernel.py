@@ -402,16 +402,17 @@ def outermost_blocked(grid, ik, box, limits, levers, margin, fixed_rot, fixed_po
 
 
 @numba.njit(cache=True, nogil=True)
-def bisect_clear(s, q, low, cartesian, a, b, horizontal, floor, ik, levers, margin, resolution,
-                 fixed_rot, fixed_pos, revolute, frames, offsets, halves, radii, sections,
-                 centres, bounds, kinds, extents):
+def bisect_clear(s, q, low, todo, cartesian, a, b, horizontal, floor, ik, levers, margin,
+                 resolution, fixed_rot, fixed_pos, revolute, frames, offsets, halves, radii,
+                 sections, centres, bounds, kinds, extents):
     """
     Halve the intervals between samples q (m, 5) at s (m,) of one line until they are clear.
 
     ``validity_batch.continuous_valid``'s loop for one line (the tool-tip line a-b (3,)
     when ``cartesian``, else the joint-space line a-b (5,)), depth first instead of level by
     level: the same intervals are halved, so the same verdict. low (m,): the samples'
-    clearance floors minus the margin. An interval (s_i, s_j) is clear when
+    clearance floors minus the margin; todo (m - 1,): the intervals to check (the others
+    are known to be clear). An interval (s_i, s_j) is clear when
     c_i + c_j >= the link-point motion between its ends (``levers``; along the tool-tip
     line levers[2] is replaced by the horizontal distance ``horizontal`` times s_j - s_i)
     or that motion is at most ``floor``; else its midpoint's floor is computed from the
@@ -435,6 +436,8 @@ def bisect_clear(s, q, low, cartesian, a, b, horizontal, floor, ik, levers, marg
     c_r = np.empty(capacity)
     top = 0
     for i in range(m - 1, 0, -1):          # the first interval on top
+        if not todo[i - 1]:
+            continue
         s_l[top], s_r[top] = s[i - 1], s[i]
         q_l[top], q_r[top] = q[i - 1], q[i]
         c_l[top], c_r[top] = low[i - 1], low[i]
@@ -490,6 +493,35 @@ def bisect_clear(s, q, low, cartesian, a, b, horizontal, floor, ik, levers, marg
 
 
 @numba.njit(cache=True, nogil=True)
+def _motion(q, s, i, j, cartesian, horizontal, levers):
+    """Largest link-point motion between samples i and j of a line (``bisect_clear``)."""
+    moved = 0.0
+    for d in range(5):
+        if not (cartesian and d == 2):
+            moved += abs(q[j, d] - q[i, d]) * levers[d]
+    if cartesian:
+        moved += (s[j] - s[i]) * horizontal * levers[2]
+    return moved
+
+
+@numba.njit(cache=True, nogil=True)
+def _floor_at(q, i, margin, resolution, fixed_rot, fixed_pos, revolute, frames, offsets,
+              halves, radii, sections, centres, bounds, kinds, extents):
+    """Smallest link-obstacle bound of sample i of q (refined up to ``resolution``)."""
+    rots = np.empty((5, 1, 3, 3))
+    poss = np.empty((5, 1, 3))
+    out = np.empty((1, frames.shape[0], centres.shape[0]))
+    link_frames(q[i:i + 1], fixed_rot, fixed_pos, revolute, rots, poss)
+    lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, bounds, kinds,
+                 extents, resolution, out)
+    c = np.inf
+    for j in range(frames.shape[0]):
+        for k in range(centres.shape[0]):
+            c = min(c, out[0, j, k])
+    return c
+
+
+@numba.njit(cache=True, nogil=True)
 def continuous_clear(a, b, floor, ik, levers, margin, resolution, fixed_rot, fixed_pos,
                      revolute, frames, offsets, halves, radii, sections, centres, bounds,
                      kinds, extents):
@@ -498,9 +530,12 @@ def continuous_clear(a, b, floor, ik, levers, margin, resolution, fixed_rot, fix
 
     The samples of both lines as ``ValidityChecker`` takes them (np.linspace steps no
     longer than ``resolution`` along the tool-tip line, and along the joint-space line by
-    ``levers``), their clearance floors from the bounds (refined up to ``resolution``), then
-    ``bisect_clear`` on each line. 1 clear, 0 not clear, 2 a sample's or a midpoint's bound
-    is below ``margin`` (FCL needed: the caller decides).
+    ``levers``), their clearance floors from the bounds (refined up to ``resolution``) where
+    conservative advancement does not already clear them, then ``bisect_clear`` on the
+    intervals left. 1 clear, 0 not clear, 2 a sample's or a midpoint's bound is below
+    ``margin`` (FCL needed: the caller decides). Every clear verdict is one of the rule
+    (clearance is 1-Lipschitz in the motion bound), so it never accepts what the NumPy
+    loops refute; test_paths_batch.py checks that the verdicts agree.
     """
     q_a = np.empty(5)
     q_b = np.empty(5)
@@ -529,22 +564,36 @@ def continuous_clear(a, b, floor, ik, levers, margin, resolution, fixed_rot, fix
             else:
                 for d in range(5):
                     q[i, d] = q_a[d] + s[i] * (q_b[d] - q_a[d])
-        rots = np.empty((5, n, 3, 3))
-        poss = np.empty((5, n, 3))
-        out = np.empty((n, frames.shape[0], centres.shape[0]))
-        link_frames(q, fixed_rot, fixed_pos, revolute, rots, poss)
-        lower_bounds(rots, poss, frames, offsets, halves, radii, sections, centres, bounds,
-                     kinds, extents, resolution, out)
-        low = np.empty(n)
-        for i in range(n):
-            c = np.inf
-            for j in range(frames.shape[0]):
-                for k in range(centres.shape[0]):
-                    c = min(c, out[i, j, k])
+        # Conservative advancement: a sample with floor c (beyond the margin) clears every
+        # configuration that moves less than c from it, up to the farthest such sample
+        # (along the tool-tip line the motion to a point between is bounded as in the
+        # halving); the next floor is computed there. Only intervals it leaves open go to
+        # the halving, with both ends' floors.
+        low = np.full(n, np.nan)
+        todo = np.zeros(n - 1, np.bool_)
+        c = _floor_at(q, 0, margin, resolution, fixed_rot, fixed_pos, revolute, frames,
+                      offsets, halves, radii, sections, centres, bounds, kinds, extents)
+        if c < margin:
+            return 2
+        low[0] = c - margin
+        i = 0
+        while i < n - 1:
+            j = i + 1
+            while j < n and _motion(q, s, i, j, line == 0, horizontal, levers) <= low[i]:
+                j += 1
+            if j == n:
+                break
+            i_next = j - 1 if j > i + 1 else j
+            c = _floor_at(q, i_next, margin, resolution, fixed_rot, fixed_pos, revolute,
+                          frames, offsets, halves, radii, sections, centres, bounds, kinds,
+                          extents)
             if c < margin:
                 return 2
-            low[i] = c - margin
-        verdict = bisect_clear(s, q, low, line == 0, a if line == 0 else q_a,
+            low[i_next] = c - margin
+            if i_next == i + 1:
+                todo[i] = True
+            i = i_next
+        verdict = bisect_clear(s, q, low, todo, line == 0, a if line == 0 else q_a,
                                b if line == 0 else q_b, horizontal, floor, ik, levers,
                                margin, resolution, fixed_rot, fixed_pos, revolute, frames,
                                offsets, halves, radii, sections, centres, bounds, kinds,

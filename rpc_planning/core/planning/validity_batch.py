@@ -208,10 +208,10 @@ def continuous_valid(checker, a, b, floor=1e-6, compiled=True):
     is bounded by the horizontal distance of the two tool-tip points (d3 is 1-Lipschitz in
     it), which makes the motion to and from any point between at most the bound used.
 
-    ``compiled``: first ``_validity_kernel.continuous_clear`` (the same samples and
-    intervals, the halving depth first; bounds only), and the NumPy loops below only where
-    a sample or a midpoint needs FCL; False: the NumPy loops always (the reference,
-    test_paths_batch.py).
+    ``compiled``: first ``_validity_kernel.continuous_clear`` (the same samples, those
+    within the clearance of an earlier one skipped by conservative advancement, the
+    halving depth first; bounds only), and the NumPy loops below only where a sample or a
+    midpoint needs FCL; False: the NumPy loops always (the reference, test_paths_batch.py).
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if not checker.obstacles:
