@@ -42,6 +42,10 @@ from bench_ompl import valid_points  # noqa: E402  (same validity rule as the pa
 THESIS = [f'case{c}_{o}' for c in (1, 2, 3) for o in ('cylinder', 'sphere', 'cube')] + \
     ['t5', 't7']
 DEFAULT, BASELINE = 'gradient', 'pso'
+#: The scene groups of every table: (label, row -> bool).
+GROUPS = (('Table 6.1 + T5/T7', lambda r: r['thesis']),
+          ('random multi-obstacle', lambda r: not r['thesis']),
+          ('all', lambda r: True))
 
 
 def random_scene(robot, rng, index):
@@ -282,9 +286,7 @@ def main():
     print('| scenes | algorithm | OK | median | p95 | p99 | p95 / median |')
     print('|---|---|---|---|---|---|---|')
     medians = {}
-    for label, sel in (('Table 6.1 + T5/T7', lambda r: r['thesis']),
-                       ('random multi-obstacle', lambda r: not r['thesis']),
-                       ('all', lambda r: True)):
+    for label, sel in GROUPS:
         chosen = [r for r in rows if sel(r)]
         for name, key, ok in ((BASELINE, 'base_t', 'base_ok'), (DEFAULT, 'new_t', 'new_ok')):
             values = [t for r in chosen if r[ok] for t in r[key]]
@@ -304,8 +306,7 @@ def main():
     print('| scenes | default: max ratio | default: median | scenes > 1.01 | '
           'PSO: max ratio | PSO: scenes > 1.01 |')
     print('|---|---|---|---|---|---|')
-    for label, sel in (('Table 6.1 + T5/T7', lambda r: r['thesis']),
-                       ('random multi-obstacle', lambda r: not r['thesis'])):
+    for label, sel in GROUPS[:2]:
         chosen = [r for r in rows if sel(r) and 'ratio' in r]
         ratios = np.array([r['ratio'] for r in chosen])
         base = np.array([r['base_ratio'] for r in chosen])
@@ -320,9 +321,7 @@ def main():
           'cold / warm (median of per-scene ratios) | min per-scene ratio | warm OK | '
           'warm objective / cold (max) |')
     print('|---|---|---|---|---|---|---|---|')
-    for label, sel in (('Table 6.1 + T5/T7', lambda r: r['thesis']),
-                       ('random multi-obstacle', lambda r: not r['thesis']),
-                       ('all', lambda r: True)):
+    for label, sel in GROUPS:
         chosen = [r for r in rows if sel(r) and 'cold_t' in r and r['cold_ok']]
         warm = np.array([r['warm_t'] for r in chosen]) * 1e3
         cold = np.array([r['cold_t'] for r in chosen]) * 1e3
@@ -339,9 +338,7 @@ def main():
     print('| scenes | warm CPU median [ms] | cold CPU median [ms] | cold / warm CPU (median) | '
           'keep check median [ms] | kept | cold / keep check (median) |')
     print('|---|---|---|---|---|---|---|')
-    for label, sel in (('Table 6.1 + T5/T7', lambda r: r['thesis']),
-                       ('random multi-obstacle', lambda r: not r['thesis']),
-                       ('all', lambda r: True)):
+    for label, sel in GROUPS:
         chosen = [r for r in rows if sel(r) and 'cold_t' in r and r['cold_ok']]
         warm = np.array([r['cpu_warm'] for r in chosen]) * 1e3
         cold = np.array([r['cpu_cold'] for r in chosen]) * 1e3

@@ -9,6 +9,7 @@ import pytest
 
 from rpc_planning.core.io import scenarios as rpc_io
 from rpc_planning.core.planning import budget, optim
+from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.testing import SteppingClock, load_scenario
 
@@ -81,7 +82,7 @@ def test_cancel_and_time_budget(t5_request, monkeypatch):
     result = plan(request)
     assert result.ok    # the best feasible plan so far is returned
     assert result.algorithm['stop_reason'] == 'time budget'
-    assert 0 < result.algorithm['iterations'] < 300    # it stopped early (Tables 6.20-6.22: 300)
+    assert 0 < result.algorithm['iterations'] < PlanOptions().iterations   # stopped early
 
 
 def test_rpc_plan_cli(tmp_path):

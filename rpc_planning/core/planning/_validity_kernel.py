@@ -49,6 +49,28 @@ def link_frames(q, fixed_rot, fixed_pos, revolute, rots, poss):
             poss[i, n] = pos
 
 
+def frame_tables(robot):
+    """
+    Return the constant inputs of :func:`link_frames` for ``robot``.
+
+    fixed_rot (5, 3, 3), fixed_pos (5, 3): F_0 = identity, then ``RpcRobot.fixed_transforms``
+    F_1 .. F_4 (see its joint_frames); revolute (5,) bool.
+    """
+    from rpc_planning.core.model.kinematics import REVOLUTE
+    fixed = [(np.eye(3), np.zeros(3))] + list(robot.fixed_transforms[:4])
+    return (np.array([f[0] for f in fixed], dtype=float),
+            np.array([f[1] for f in fixed], dtype=float),
+            np.asarray(REVOLUTE, dtype=bool))
+
+
+def joint_frames(q, tables):
+    """Joint frames J_1 .. J_5 of q (n, 5): rotations (5, n, 3, 3), positions (5, n, 3)."""
+    q = np.ascontiguousarray(q, dtype=float)
+    rots, poss = np.empty((5, len(q), 3, 3)), np.empty((5, len(q), 3))
+    link_frames(q, *tables, rots, poss)
+    return rots, poss
+
+
 SPHERE, BOX, CYLINDER = 0, 1, 2   # obstacle kinds of ``lower_bounds`` (cubes are boxes)
 INSIDE = 1e-5       # m: a link axis point this deep inside an obstacle is a sure contact
 FCL_TOLERANCE = 1e-6   # m: never certify a pair that FCL's GJK/EPA may put lower

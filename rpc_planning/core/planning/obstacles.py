@@ -178,6 +178,7 @@ class CollisionModel:
             self.links.append((i, fcl.CollisionObject(shape, fcl.Transform()),
                                np.asarray(offset, float)))
         self._request = fcl.DistanceRequest(enable_signed_distance=True)
+        self._frame_tables = None   # link_frames' inputs, on first use (_joint_frames)
         self.obstacle_objects = []
         for obs in self.obstacles:
             if obs.kind == 'sphere':
@@ -327,18 +328,10 @@ class CollisionModel:
         By the validity checker's Numba kernel: the NumPy version spends most of the final
         check's clearance time in small-array overhead (issue 15).
         """
-        from rpc_planning.core.model.kinematics import REVOLUTE
-        from rpc_planning.core.planning._validity_kernel import link_frames
-        if not hasattr(self, '_frame_tables'):
-            # F_0 = identity, then the robot's fixed transforms F_1 .. F_4.
-            fixed = [(np.eye(3), np.zeros(3))] + list(self.robot.fixed_transforms[:4])
-            self._frame_tables = (np.array([f[0] for f in fixed], dtype=float),
-                                  np.array([f[1] for f in fixed], dtype=float),
-                                  np.asarray(REVOLUTE, dtype=bool))
-        flat = np.ascontiguousarray(flat, dtype=float)
-        rots, poss = np.empty((5, len(flat), 3, 3)), np.empty((5, len(flat), 3))
-        link_frames(flat, *self._frame_tables, rots, poss)
-        return rots, poss
+        from rpc_planning.core.planning._validity_kernel import frame_tables, joint_frames
+        if self._frame_tables is None:
+            self._frame_tables = frame_tables(self.robot)
+        return joint_frames(flat, self._frame_tables)
 
     def pair_distance(self, link, k, rots, poss):
         """

@@ -19,10 +19,9 @@ kernel (sampling, IK, bounds, conservative advancement) and FCL for what it leav
 """
 import numpy as np
 
-from rpc_planning.core.model.kinematics import REVOLUTE
 from rpc_planning.core.planning import budget
 from rpc_planning.core.planning._validity_kernel import BOX, CYLINDER, SPHERE, \
-    check_segments, link_frames, lower_bounds, outermost_blocked
+    check_segments, frame_tables, joint_frames, lower_bounds, outermost_blocked
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY, LINK_NAMES, CollisionModel
 from rpc_planning.core.thesis_tables import thesis_tables
 
@@ -120,11 +119,8 @@ class ValidityChecker:
         self.kinds = np.array([{'sphere': SPHERE, 'cylinder': CYLINDER}.get(o.kind, BOX)
                                for o in self.obstacles], dtype=np.int64)
         self.extents = np.array([o.size / 2 for o in self.obstacles]).reshape(-1, 3)
-        # F_0 = identity, then RpcRobot's fixed transforms F_1 .. F_4 (see its joint_frames).
-        fixed = [(np.eye(3), np.zeros(3))] + list(robot.fixed_transforms[:4])
-        self._fixed_rot = np.array([f[0] for f in fixed], dtype=float)
-        self._fixed_pos = np.array([f[1] for f in fixed], dtype=float)
-        self._revolute = np.asarray(REVOLUTE, dtype=bool)
+        self._frame_tables = frame_tables(robot)
+        self._fixed_rot, self._fixed_pos, self._revolute = self._frame_tables
         self._angles = np.broadcast_to(np.asarray((-np.pi / 2, 0.0) if tool_angles is None
                                                   else tool_angles, float), (2,))
         self._d5_sin = robot.d5 * np.sin(self._angles[0])
@@ -142,10 +138,7 @@ class ValidityChecker:
 
         Rotations (5, n, 3, 3), positions (5, n, 3), by a Numba kernel.
         """
-        q = np.ascontiguousarray(q, dtype=float)
-        rots, poss = np.empty((5, len(q), 3, 3)), np.empty((5, len(q), 3))
-        link_frames(q, self._fixed_rot, self._fixed_pos, self._revolute, rots, poss)
-        return rots, poss
+        return joint_frames(q, self._frame_tables)
 
     def _lower_bounds(self, rots, poss, margin=None):
         """
