@@ -192,7 +192,8 @@ def _objective(robot, way, h, n):
     return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
 
 
-def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
+def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
+                    stribeck_samples=None, extremes=('min', 'max')):
     """
     Lowest and highest ``force_thesis_code`` over the intervals that reproduce the peaks.
 
@@ -200,6 +201,9 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
     within ``tol`` of ``target`` (3, 5) (and, with ``v_min``, Eq. 5.55 in our reading), SLSQP
     from each of ``starts`` (free halves, (k, 6)); the optimiser samples 2001 points, the
     result is re-measured at 4001 and kept only when it meets the peak tolerance there.
+    A zero entry of ``v_min`` exempts that joint from Eq. 5.55. With ``stribeck_samples``
+    Eq. 5.55 is read off that many uniform samples only (both ends included), as a code that
+    checks its constraints at a coarse time grid would (``stribeck_at_samples``).
 
     Returns
     -------
@@ -217,14 +221,20 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
 
     constraints = [{'type': 'eq', 'fun': lambda x: full(x).sum() - duration},
                    {'type': 'ineq', 'fun': peaks_margin}]
-    if v_min is not None:
-        def stribeck_margin(x):
-            t, states = interpolate(way, full(x)[None], 5).sample(2001)
-            return -stribeck_violation(states[1], 1.002 * v_min)
 
-        constraints.append({'type': 'ineq', 'fun': stribeck_margin})
+    def stribeck(h, n, scale=1.0):
+        if stribeck_samples is not None:
+            return stribeck_at_samples(way, h, scale * v_min, stribeck_samples)
+        t, states = interpolate(way, h[None], 5).sample(n)
+        return float(stribeck_violation(states[1], scale * v_min)[0])
+
+    if v_min is not None:
+        constraints.append({'type': 'ineq',
+                            'fun': lambda x: -stribeck(full(x), 2001, 1.002)})
     out = {}
     for key, sign in (('min', 1.0), ('max', -1.0)):
+        if key not in extremes:
+            continue
         best = None
         for x0 in starts:
             sol = minimize(lambda x: sign * _objective(robot, way, full(x), 1001) / 6.67e4,
@@ -233,7 +243,7 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
             h = full(sol.x)
             t, states = interpolate(way, h[None], 5).sample(4001)
             worst = float(np.abs(np.abs(states[1:4, 0]).max(axis=1) / target - 1).max())
-            feasible = v_min is None or stribeck_violation(states[1], v_min)[0] <= 0
+            feasible = v_min is None or stribeck(h, 4001) <= 0
             if worst > tol or not feasible:
                 continue
             value = _objective(robot, way, h, 4001)
@@ -241,6 +251,12 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
                 best = (value, h, worst)
         out[key] = best
     return out
+
+
+def stribeck_at_samples(way, h, v_min, n):
+    """Eq. 5.55 (our reading) on ``n`` uniform samples of the spline only (both ends)."""
+    t, states = interpolate(way, np.asarray(h)[None], 5).sample(n)
+    return float(stribeck_violation(states[1], v_min)[0])
 
 
 def own_joint_torques(q_dot, q_ddot, inertia=None, viscous=None):

@@ -113,3 +113,84 @@ def quadratic_fit(values, power=2):
     target = np.asarray(values, float) ** power
     coefficients = np.linalg.lstsq(basis, target, rcond=None)[0]
     return coefficients, basis @ coefficients - target
+
+
+def cylinder_parabola(rows):
+    """
+    Read the cylinder parabola (Eq. 4.7) off Table 6.10's GA cylinder rows (d1, d2).
+
+    On the case-3 line (parallel to x, at y = CASE3_LINE[0]) d1 is constant and d2^2 is
+    x^2 + c (``quadratic_fit``), so the directrix is a line parallel to x and the focus a
+    point at x = 0. Both in the horizontal plane of the line and on the far sides (the line
+    lies between them): y_directrix = y_line - d1, y_focus = y_line + sqrt(c).
+
+    Parameters
+    ----------
+    rows : sequence of (d1, d2)
+        The four case-3 cylinder rows (``thesis_data.TABLE_6_10_GA_D['cylinder']``).
+
+    Returns
+    -------
+    dict
+        y_directrix, y_focus, vertex (their midpoint), p (half their distance), cm.
+
+    """
+    data = np.asarray(rows, float)
+    c = quadratic_fit(data[:, 1])[0][2]
+    y_d = CASE3_LINE[0] - float(data[:, 0].mean())
+    y_f = CASE3_LINE[0] + float(np.sqrt(c))
+    return {'y_directrix': y_d, 'y_focus': y_f, 'vertex': 0.5 * (y_d + y_f),
+            'p': 0.5 * (y_f - y_d)}
+
+
+def parabola_distances(point, y_directrix, y_focus, height=None):
+    """
+    d1, d2 of a point to the parabola's directrix and focus (axis along y, focus at x = 0).
+
+    ``height=None``: in the horizontal plane (Eq. 4.7 read in 2D, the point's z ignored);
+    otherwise 3D distances to the directrix line and the focus at z = ``height``.
+    """
+    x, y, z = np.asarray(point, float)
+    dz2 = 0.0 if height is None else (z - height) ** 2
+    return np.sqrt((y - y_directrix) ** 2 + dz2), np.sqrt(x ** 2 + (y - y_focus) ** 2 + dz2)
+
+
+def reconstruct_steps(rows, start, goal, distances, offset=1.0):
+    """
+    Recover the printed points of a path table under a d1/d2 convention, step by step.
+
+    Each row (objective, step, d1, d2) gives four equations for the point u_i (3 unknowns):
+    |u_i - u_{i-1}| = step, |P_f - u_i| = objective - offset (Table 6.10's convention),
+    and the convention's d1(u_i), d2(u_i) equal to the printed ones. The overdetermined
+    system has a zero residual only if the convention is the thesis'. Least squares from
+    several starts around u_{i-1}; the solution is the next step's u_{i-1}.
+
+    Returns
+    -------
+    points : ndarray, shape (n, 3)
+    residuals : ndarray, shape (n, 4)
+        Step, objective, d1, d2 residuals [cm].
+
+    """
+    from scipy.optimize import least_squares
+    prev, goal = np.asarray(start, float), np.asarray(goal, float)
+    points, residuals = [], []
+    offsets = [(sx * 5.0, -5.0, sz * 5.0) for sx in (-1, 1) for sz in (-1, 0, 1)]
+    for objective, step, d1, d2 in rows:
+        def residual(u, prev=prev, row=(objective, step, d1, d2)):
+            a, b = distances(u)
+            return [np.linalg.norm(u - prev) - row[1],
+                    np.linalg.norm(goal - u) - (row[0] - offset), a - row[2], b - row[3]]
+
+        best = min((least_squares(residual, prev + np.asarray(o)) for o in offsets),
+                   key=lambda sol: sol.cost)
+        points.append(best.x)
+        residuals.append(best.fun)
+        prev = best.x
+    return np.array(points), np.array(residuals)
+
+
+def tangent_parabola(centre=CENTRE, radius=7.0):
+    """Our cylinder parabola (regions.py, Eq. 4.5-4.7): vertex at P5, through P1 and P2."""
+    _, h, p = paraboloid(centre, radius, elevation=False)
+    return {'vertex': h, 'p': p, 'y_directrix': h - p, 'y_focus': h + p}

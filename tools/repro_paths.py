@@ -6,7 +6,7 @@ import thesis_analysis as ta
 from repro_common import fmt
 from rpc_planning.core.planning.obstacles import obstacle_from_dict
 from rpc_planning.core.planning.path import plan_path
-from thesis_data import TABLE_6_10_GA_D
+from thesis_data import CASE_START_GOAL, TABLE_6_10_GA_D, TABLE_PATH_CYLINDER
 
 OBSTACLES = ('cylinder', 'cube', 'sphere')
 
@@ -159,6 +159,42 @@ def section_d1d2(ctx):
     return out
 
 
+def section_cylinder(ctx):
+    par = pa.cylinder_parabola(TABLE_6_10_GA_D['cylinder'])
+    ours = pa.tangent_parabola()
+    out = ["The cylinder parabola implied by Table 6.10's GA cylinder rows "
+           '(`path_analysis.cylinder_parabola`: d1 constant, d2² = x² + c on the case-3 line) '
+           'against ours (`path_analysis.tangent_parabola`, `regions.py`: vertex at P5, '
+           "through the tangent points P1, P2 of Eq. 4.5), in cm along Y' (= y, the "
+           'obstacle centre is at x = 0):', '',
+           '| parabola | directrix y | focus y | vertex y (midpoint) | p |',
+           '|---|---|---|---|---|',
+           f'| thesis (Table 6.10) | {par["y_directrix"]:.4f} | {par["y_focus"]:.4f} | '
+           f'{par["vertex"]:.4f} | {par["p"]:.4f} |',
+           f'| ours (through P1, P2) | {ours["y_directrix"]:.4f} | {ours["y_focus"]:.4f} | '
+           f'{ours["vertex"]:.4f} | {ours["p"]:.4f} |', '',
+           'Test on Tables 6.8 and 6.9 (cases 1 and 2, all three algorithms, 24 rows not used '
+           "in the fit): each printed row (objective, step, d1, d2) gives four equations for "
+           "its point's three coordinates (`path_analysis.reconstruct_steps`, chained from the "
+           "case's start; objective = distance + 1 cm as in Table 6.10), so a wrong "
+           'convention leaves a residual. Worst |residual| over the four steps [cm]:', '',
+           '| case | algorithm | 2D (horizontal plane, Eq. 4.7): step, objective, d1, d2 | '
+           '3D (distances to the directrix line and the focus at z = 36.3) | '
+           'reconstructed points (2D) x, y, z |', '|---|---|---|---|---|']
+    for (case, alg), rows in TABLE_PATH_CYLINDER.items():
+        start, goal = CASE_START_GOAL[case]
+        cells = []
+        for height in (None, pa.CENTRE[2]):
+            points, res = pa.reconstruct_steps(
+                rows, start, goal, lambda u, z=height: pa.parabola_distances(
+                    u, par['y_directrix'], par['y_focus'], z))
+            cells.append(fmt(np.abs(res).max(axis=0), 2))
+            if height is None:
+                pts = '; '.join(fmt(u, 4) for u in points)
+        out.append(f'| {case} | {alg.upper()} | {cells[0]} | {cells[1]} | {pts} |')
+    return out
+
+
 SECTIONS = {'table_6_8': section_table_6_8, 'table_6_9': section_table_6_9,
             'paths_summary': section_paths_summary, 'case3': section_case3,
-            'd1d2': section_d1d2}
+            'd1d2': section_d1d2, 'cylinder': section_cylinder}
