@@ -11,7 +11,8 @@ from scipy.integrate import simpson
 from scipy.optimize import brentq, least_squares, minimize
 
 from rpc_planning.core.planning.constraints import stribeck_violation
-from rpc_planning.core.planning.thesis_code import force_thesis_code, thesis_code_torques
+from rpc_planning.core.planning.thesis_code import force_thesis_code, \
+    force_thesis_code_intervals, thesis_code_torques
 from rpc_planning.core.planning.trajectory import interpolate
 from thesis_analysis import symmetric
 
@@ -187,13 +188,17 @@ def symmetric_batch(half):
     return np.concatenate((half, half[:, ::-1]), axis=1)
 
 
-def _objective(robot, way, h, n):
-    t, states = interpolate(way, np.asarray(h)[None], 5).sample(n)
+def _objective(robot, way, h, n, name='force_thesis_code'):
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    if name == 'force_thesis_code_intervals':
+        return float(force_thesis_code_intervals(robot, spline)[0])
+    t, states = spline.sample(n)
     return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
 
 
 def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
-                    stribeck_samples=None, extremes=('min', 'max')):
+                    stribeck_samples=None, extremes=('min', 'max'),
+                    objective='force_thesis_code'):
     """
     Lowest and highest ``force_thesis_code`` over the intervals that reproduce the peaks.
 
@@ -204,6 +209,7 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
     A zero entry of ``v_min`` exempts that joint from Eq. 5.55. With ``stribeck_samples``
     Eq. 5.55 is read off that many uniform samples only (both ends included), as a code that
     checks its constraints at a coarse time grid would (``stribeck_at_samples``).
+    ``objective``: 'force_thesis_code' or 'force_thesis_code_intervals'.
 
     Returns
     -------
@@ -237,7 +243,8 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
             continue
         best = None
         for x0 in starts:
-            sol = minimize(lambda x: sign * _objective(robot, way, full(x), 1001) / 6.67e4,
+            sol = minimize(lambda x: sign * _objective(robot, way, full(x), 1001,
+                                                       objective) / 6.67e4,
                            np.asarray(x0, float), method='SLSQP', constraints=constraints,
                            bounds=[(0.1, 5.0)] * 6, options={'maxiter': 200, 'ftol': 1e-10})
             h = full(sol.x)
@@ -246,7 +253,7 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
             feasible = v_min is None or stribeck(h, 4001) <= 0
             if worst > tol or not feasible:
                 continue
-            value = _objective(robot, way, h, 4001)
+            value = _objective(robot, way, h, 4001, objective)
             if best is None or sign * value < sign * best[0]:
                 best = (value, h, worst)
         out[key] = best
@@ -254,9 +261,17 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
 
 
 def stribeck_at_samples(way, h, v_min, n):
-    """Eq. 5.55 (our reading) on ``n`` uniform samples of the spline only (both ends)."""
-    t, states = interpolate(way, np.asarray(h)[None], 5).sample(n)
-    return float(stribeck_violation(states[1], v_min)[0])
+    """
+    Eq. 5.55 (our reading) on ``n`` uniform samples of the spline only (both ends).
+
+    ``n = 'knots'``: at the waypoint times only (the knots of Eq. 5.14).
+    """
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    if n == 'knots':
+        velocity = spline.evaluate(np.r_[0.0, np.cumsum(h)][None], 1)[1]
+    else:
+        velocity = spline.sample(n)[1][1]
+    return float(stribeck_violation(velocity, v_min)[0])
 
 
 def own_joint_torques(q_dot, q_ddot, inertia=None, viscous=None):

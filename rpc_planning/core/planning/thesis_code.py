@@ -89,3 +89,42 @@ def force_thesis_code(robot, t, q, qd, qdd, loads=None):
     force = robot.actuator_forces(thesis_code_torques(robot, q, qd, qdd, loads))
     duration = t[:, -1] - t[:, 0]
     return simpson(np.sum(force ** 2, axis=-1), x=t, axis=1) / duration
+
+
+_GAUSS = np.polynomial.legendre.leggauss(16)
+
+
+def force_thesis_code_intervals(robot, spline, loads=None):
+    """
+    Mean over the time intervals of each interval's mean squared actuator force.
+
+    (1/n) sum_i (1/h_i) int_{t_i}^{t_i+1} sum_j (J tau_tc)_j^2 dt, n the number of
+    intervals h_i (Eq. 5.46) and tau_tc as in :func:`force_thesis_code`. This is what a code
+    computes that samples every interval h_i with the same number of points, whatever its
+    length, and averages all samples (the B-spline parameter normalised per interval, where
+    :func:`force_thesis_code` normalises the whole motion): short intervals weigh more.
+    docs/reproduction.md ("The objective behind Table 6.19") measures it against Table 6.19.
+    Each interval is integrated by 16-point Gauss-Legendre.
+
+    Parameters
+    ----------
+    robot : RpcRobot
+    spline : SplineBatch or T7MSpline
+        Its ``times`` (n_cand, n_wp) are the waypoint times.
+    loads : dict, optional
+        Overrides :data:`THESIS_CODE_LOADS`.
+
+    Returns
+    -------
+    ndarray, shape (n_cand,)
+
+    """
+    nodes, weights = _GAUSS
+    start, stop = spline.times[:, :-1, None], spline.times[:, 1:, None]
+    t = start + 0.5 * (stop - start) * (nodes + 1.0)                 # (n_cand, n_int, 16)
+    n_cand, n_int = t.shape[:2]
+    states = spline.evaluate(t.reshape(n_cand, -1), 2)
+    force = robot.actuator_forces(thesis_code_torques(robot, states[0], states[1], states[2],
+                                                      loads))
+    square = np.sum(force ** 2, axis=-1).reshape(n_cand, n_int, nodes.size)
+    return 0.5 * np.mean(square @ weights, axis=1)
