@@ -116,3 +116,49 @@ def test_the_optimiser_times_a_t7m_trajectory():
     from rpc_planning.core.model.robot import RpcRobot
     evaluator = T7MEvaluator(RpcRobot.from_config(), way)
     assert not CompiledEvaluation.supported(evaluator)   # the B-spline kernel does not apply
+
+
+def _interval_mean_reference(robot, way, h, n=2001):
+    """(1/n_int) sum_i mean over interval i of sum_j F_j^2: SciPy Simpson on each interval."""
+    from scipy.integrate import simpson
+
+    from rpc_planning.core.planning.thesis_code import thesis_code_torques
+    from rpc_planning.core.planning.trajectory import interpolate
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    times = np.r_[0.0, np.cumsum(h)]
+    means = []
+    for a, b in zip(times[:-1], times[1:]):
+        t = np.linspace(a, b, n)
+        q, qd, qdd = spline.evaluate(t[None], 2)[:, 0]
+        force = robot.actuator_forces(thesis_code_torques(robot, q, qd, qdd))
+        means.append(simpson(np.sum(force ** 2, -1), x=t) / (b - a))
+    return float(np.mean(means))
+
+
+@pytest.mark.parametrize('row', ['fma', 'pso', 'ga'])
+def test_force_thesis_code_intervals_reproduces_the_table_6_19_objective(row, tmp_path):
+    # Each row at its own intervals: the fit to its 15 kinematic peaks at its published motion
+    # time with Eq. 5.55 satisfied (no violated limit). The interval-averaged variant is within
+    # 1 % of the printed objective in all three rows (measured +0.65, +0.93, +0.92 %); the
+    # time average (force_thesis_code) is +6.2, +7.9, +7.1 % on the same intervals.
+    from rpc_planning.core.model.robot import RpcRobot
+    robot = RpcRobot.from_config()
+    request = rpc_io.load_scenario(rpc_io.scenario_path(SCENARIO))
+    way = np.asarray(request['waypoints']['joint'], float)
+    data = TABLE_6_19[row]
+    if row == 'fma':
+        h = np.asarray(request['options']['intervals'], float)
+    else:
+        h, err = ta.fit_intervals(way, ta.thesis_matrix(data), 12, data['time'],
+                                  v_min=robot.limits.velocity_min)
+        assert np.abs(err).max() < 0.01
+    options = dict(request['options'], intervals=h.tolist(),
+                   objective='force_thesis_code_intervals')
+    result = plan(dict(request, options=options), robot)
+    assert result.status is Status.OK                    # Eq. 5.55 and every limit hold
+    value = result.objective['value']
+    assert value == pytest.approx(_interval_mean_reference(robot, way, h), rel=1e-6)
+    assert value == pytest.approx(data['objective'], rel=0.015)
+    time_average = plan(dict(request, options=dict(options, objective='force_thesis_code')),
+                        robot).objective['value']
+    assert time_average > 1.05 * data['objective']       # the reading it replaces: > 5 % off

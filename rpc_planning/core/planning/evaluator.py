@@ -25,10 +25,12 @@ from rpc_planning.core.errors import InvalidInputError
 from rpc_planning.core.planning.constraints import FAMILIES, TrajectorySamples, \
     default_constraints
 from rpc_planning.core.planning.stribeck import stribeck_violation  # noqa: F401 (re-export)
-from rpc_planning.core.planning.thesis_code import force_thesis_code
+from rpc_planning.core.planning.thesis_code import force_thesis_code, \
+    force_thesis_code_intervals
 from rpc_planning.core.planning.trajectory import interpolate
 
-OBJECTIVES = ('force', 'force_inertial', 'time', 'time_jerk', 'force_thesis_code')
+OBJECTIVES = ('force', 'force_inertial', 'time', 'time_jerk', 'force_thesis_code',
+              'force_thesis_code_intervals')
 CONSTRAINT_FAMILIES = FAMILIES
 
 
@@ -174,7 +176,7 @@ class TrajectoryEvaluator:
         n = samples.n_uniform
         objective = self.objective(samples.t[:, :n], samples.states[:, :, :n],
                                    samples.tau[:, :n], None if samples.gravity is None
-                                   else samples.gravity[:, :n])
+                                   else samples.gravity[:, :n], spline=samples.spline)
         return self.evaluate_constraints(samples, objective, backoff=True)
 
     def evaluate_constraints(self, samples, objective, backoff=False):
@@ -191,9 +193,12 @@ class TrajectoryEvaluator:
         return Evaluation(objective=objective, violations=violations, total_violation=total,
                           margins=margins)
 
-    def objective(self, t, states, tau, gravity=None):
+    def objective(self, t, states, tau, gravity=None, spline=None):
         """
         Objective per candidate from uniform samples (composite Simpson rule).
+
+        ``force_thesis_code_intervals`` integrates each interval by Gauss-Legendre on
+        ``spline`` instead (required for it).
 
         Parameters
         ----------
@@ -205,6 +210,8 @@ class TrajectoryEvaluator:
             Joint torques/forces, gravity included.
         gravity : ndarray, shape (n_cand, n_t, 5), optional
             Their gravity part (computed when needed and not given).
+        spline : SplineBatch or T7MSpline, optional
+            The candidates' curves (for ``force_thesis_code_intervals``).
 
         """
         q, jerk = states[0], states[3]
@@ -219,6 +226,10 @@ class TrajectoryEvaluator:
             return simpson(np.sum(robot.actuator_forces(tau_in) ** 2, -1), x=t, axis=1)
         if name == 'force_thesis_code':   # Table 6.19 reconstruction (thesis_code.py)
             return force_thesis_code(robot, t, q, states[1], states[2])
+        if name == 'force_thesis_code_intervals':   # the same, averaged per interval
+            if spline is None:
+                raise ValueError('force_thesis_code_intervals needs the spline')
+            return force_thesis_code_intervals(robot, spline)
         if name == 'time':
             return duration.copy()
         # time_jerk: normalise jerk by its limit so the joints weigh alike

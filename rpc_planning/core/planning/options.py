@@ -130,8 +130,10 @@ class PlanOptions:
                                   '`degree`) or t7m (Missiaggia/Simon C3 septic spline, '
                                   'degree 7; core/planning/t7m.py)', str,
                                   'sections 5.2, 6.3.2', choices=TRAJECTORY_TYPES, node=False)
-    objective: str = option('force', 'force, force_inertial, time, time_jerk or '
-                            'force_thesis_code (Table 6.19 reconstruction)', str,
+    objective: str = option('force', 'force, force_inertial, time, time_jerk, '
+                            'force_thesis_code (Table 6.19 reconstruction, time average) or '
+                            'force_thesis_code_intervals (the same averaged per interval: '
+                            'Table 6.19 within 1 %)', str,
                             'Eq. 5.45 with Eq. 5.50', choices=OBJECTIVES)
     seed: int = option(0, 'random seed (same seed, same plan)', int, minimum=0,
                        maximum=2 ** 31 - 1)

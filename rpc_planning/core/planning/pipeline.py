@@ -437,7 +437,7 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None,
                   'efforts': pts.efforts.tolist()}
     # The reported objective is the Simpson value on the published grid, not the optimiser's.
     states = np.stack((pts.positions, pts.velocities, pts.accelerations, pts.jerks))[:, None]
-    value = evaluator.objective(pts.t[None], states, pts.efforts[None])
+    value = evaluator.objective(pts.t[None], states, pts.efforts[None], spline=spline)
     objective = {'name': evaluator.objective_name, 'value': float(value[0]),
                  'optimiser_value': float(result.objective)}
     algorithm = dict(algorithm, repairs=outcome.repairs)

@@ -109,6 +109,7 @@ def force_thesis_code_intervals(robot, spline, loads=None):
     Parameters
     ----------
     robot : RpcRobot
+        The printed model and its transmission J.
     spline : SplineBatch or T7MSpline
         Its ``times`` (n_cand, n_wp) are the waypoint times.
     loads : dict, optional
