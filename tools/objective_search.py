@@ -55,8 +55,9 @@ def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_co
     """
     Minimise an objective over the symmetric interval shape at the duration of h_ref.
 
-    ``objective``: 'force_thesis_code' or 'force_inertial' (Eq. 5.45 without gravity).
-    Returns the optimal intervals (n_int,). SLSQP from the reference shape and from uniform.
+    ``objective``: 'force_thesis_code', 'force_thesis_code_intervals' or 'force_inertial'
+    (Eq. 5.45 without gravity). Returns the optimal intervals (n_int,). SLSQP from the
+    reference shape and from uniform.
     """
     n_int = len(h_ref)
     n_free = (n_int + 1) // 2
@@ -64,7 +65,10 @@ def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_co
 
     def cost(x):
         h = symmetric(x, n_int)
-        t, states = interpolate(way, h[None], degree).sample(n)
+        spline = interpolate(way, h[None], degree)
+        if objective == 'force_thesis_code_intervals':
+            return float(force_thesis_code_intervals(robot, spline)[0])
+        t, states = spline.sample(n)
         if objective == 'force_inertial':
             tau = robot.inverse_dynamics(states[0], states[1], states[2], gravity=False)
             return float(simpson(np.sum(robot.actuator_forces(tau) ** 2, -1), x=t, axis=1)[0])

@@ -2,6 +2,7 @@
 import copy
 
 import numpy as np
+from scipy.integrate import simpson
 
 import objective_search as osr
 import thesis_analysis as ta
@@ -12,7 +13,7 @@ from rpc_planning.core.planning.constraints import stribeck_violation
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.t7m import t7m_spline
 from rpc_planning.core.planning.thesis_code import THESIS_CODE_LOADS, force_thesis_code, \
-    thesis_code_torques
+    force_thesis_code_intervals, thesis_code_torques
 from rpc_planning.core.planning.trajectory import interpolate
 from rpc_planning.core.sim import simulator as sim
 from thesis_data import TABLE_6_2_MASSES, TABLE_6_16
@@ -337,7 +338,121 @@ def section_g4(ctx):
             f'| model g4 = g7 (`wrist_com_x_from: {source}`) | {rows["g4"]["model"]:.5g} |']
 
 
+def _both_averages(ctx, alg, stribeck):
+    """(time average, interval average) of a row's fit."""
+    robot = ctx.robot
+    h = ctx.fit(alg, stribeck)[0]
+    t, q, qd, qdd = ctx.states(alg, stribeck)
+    time_average = float(force_thesis_code(robot, t[None], q[None], qd[None], qdd[None])[0])
+    interval_average = float(force_thesis_code_intervals(
+        robot, interpolate(ctx.way, h[None], 5))[0])
+    return time_average, interval_average
+
+
+def section_interval_mean(ctx):
+    out = ['The same forces (`thesis_code_torques`: the printed model without gravity plus the '
+           'three fitted loads), averaged per interval: `force_thesis_code_intervals` = '
+           '(1/12) Σ_i (1/h_i) ∫ over h_i of Σ_j F_j² dt (16-point Gauss-Legendre per '
+           'interval), against the time average `force_thesis_code` = (1/T) ∫ Σ_j F_j² dt, '
+           'each row at its own fitted intervals (section "Round trip"):', '',
+           '| row | fit | objective, thesis | time average | difference | interval average | '
+           'difference |', '|---|---|---|---|---|---|---|']
+    for alg in ROWS:
+        ref = ta.TABLE_6_19[alg]['objective']
+        for stribeck in (False, True):
+            tav, iav = _both_averages(ctx, alg, stribeck)
+            out.append(f'| {alg.upper()} | {"Eq. 5.55" if stribeck else "free"} | {ref:.4g} | '
+                       f'{tav:.4g} | {100 * (tav / ref - 1):+.2f} % | {iav:.4g} | '
+                       f'{100 * (iav / ref - 1):+.2f} % |')
+    out += ['', 'Lowest and highest `force_thesis_code_intervals` over all symmetric intervals '
+            "that keep the row's 15 kinematic peaks within 1 % at its published duration "
+            '(`objective_search.objective_range`, as in section "How far the peaks determine '
+            'the objective"):', '',
+            '| row | constraint | lowest | highest |', '|---|---|---|---|']
+    v_min = ctx.robot.limits.velocity_min
+    for alg in ROWS:
+        ref = ta.TABLE_6_19[alg]
+        starts = [ctx.fit(alg, s)[0][:6] for s in (False, True)]
+        for label, limit in (('peaks within 1 %', None), ('+ Eq. 5.55', v_min)):
+            found = osr.objective_range(ctx.robot, ctx.way, ta.thesis_matrix(ref), ref['time'],
+                                        starts, v_min=limit,
+                                        objective='force_thesis_code_intervals')
+            cells = ['none found (SLSQP)' if found[k] is None else
+                     f'{found[k][0]:.4g} ({100 * (found[k][0] / ref["objective"] - 1):+.2f} %)'
+                     for k in ('min', 'max')]
+            out.append(f'| {alg.upper()} | {label} | {cells[0]} | {cells[1]} |')
+    request = rpc_io.load_scenario(rpc_io.scenario_path(SCENARIO))
+    request['options']['objective'] = 'force_thesis_code_intervals'
+    res = plan(request, ctx.robot)
+    fma = ta.TABLE_6_19['fma']['objective']
+    value = res.objective['value']
+    out += ['', f'Through the public command: `rpc-plan {SCENARIO} --objective '
+            f'force_thesis_code_intervals`: status {res.status.name}, objective {value:.5g} '
+            f'against {fma:.5g} ({100 * (value / fma - 1):+.2f} %); '
+            '`test/test_reproduction_scenario.py` checks all three rows.']
+    return out
+
+
+def section_stribeck_readings(ctx):
+    v_min = ctx.robot.limits.velocity_min
+    readings = [('ours (`stribeck_violation`, all joints, dense)', v_min, None),
+                ('θ4, θ5 exempt (joints 1-3 only)', np.r_[v_min[:3], 0.0, 0.0], None),
+                ('10 % below v_min tolerated (tol.FP = 0.1 read as relative)', 0.9 * v_min,
+                 None),
+                ('at 11 uniform samples only', v_min, 11),
+                ('at 21 uniform samples only', v_min, 21),
+                ('at the 13 waypoint times only', v_min, 'knots')]
+    out = ['Lowest time average (`force_thesis_code`) over the symmetric intervals that keep '
+           "the row's 15 kinematic peaks within 1 % at its published duration, under readings "
+           'of Eq. 5.55 (`objective_search.objective_range`, SLSQP from both fits: a local '
+           'search, so "lowest found"):', '',
+           '| reading of Eq. 5.55 | FMA | PSO | GA |', '|---|---|---|---|']
+    for name, limit, samples in readings:
+        cells = []
+        for alg in ROWS:
+            ref = ta.TABLE_6_19[alg]
+            starts = [ctx.fit(alg, s)[0][:6] for s in (False, True)]
+            found = osr.objective_range(ctx.robot, ctx.way, ta.thesis_matrix(ref), ref['time'],
+                                        starts, v_min=limit, stribeck_samples=samples,
+                                        extremes=('min',))['min']
+            cells.append('none found' if found is None else
+                         f'{100 * (found[0] / ref["objective"] - 1):+.2f} %')
+        out.append(f'| {name} | ' + ' | '.join(cells) + ' |')
+    out += ['', 'Readings of the objective itself, each row at its Eq. 5.55 fit (loads as '
+            'fitted; "F" actuator forces J τ, "τ" joint efforts):', '',
+            '| objective | FMA | PSO | GA |', '|---|---|---|---|']
+    rows = {}
+    for alg in ROWS:
+        ref = ta.TABLE_6_19[alg]['objective']
+        h = ctx.fit(alg, True)[0]
+        t, q, qd, qdd = ctx.states(alg, True)
+        tau = thesis_code_torques(ctx.robot, q, qd, qdd)
+        force = ctx.robot.actuator_forces(tau)
+        duration = t[-1] - t[0]
+
+        def mean(values, t=t, duration=duration):
+            return simpson(values, x=t, axis=0) / duration
+
+        values = {'(1/T) ∫ Σ F² dt (`force_thesis_code`)': mean(np.sum(force ** 2, -1)),
+                  '(1/T) ∫ Σ τ² dt (joint space)': mean(np.sum(tau ** 2, -1)),
+                  '(1/T) ∫ Σ |F| dt': mean(np.sum(np.abs(force), -1)),
+                  '((1/T) ∫ Σ |F| dt)²': mean(np.sum(np.abs(force), -1)) ** 2,
+                  'Σ ((1/T) ∫ |F_j| dt)²': np.sum(mean(np.abs(force)) ** 2)}
+        for n in (11, 21, 101):
+            ts, st = interpolate(ctx.way, h[None], 5).sample(n)
+            fs = ctx.robot.actuator_forces(thesis_code_torques(ctx.robot, st[0, 0], st[1, 0],
+                                                               st[2, 0]))
+            values[f'Σ F² over {n} uniform samples / {n}'] = np.sum(fs ** 2) / n
+        values['(1/12) Σ_i (1/h_i) ∫_i Σ F² dt (`force_thesis_code_intervals`)'] = \
+            _both_averages(ctx, alg, True)[1]
+        for name, value in values.items():
+            rows.setdefault(name, []).append(f'{100 * (float(value) / ref - 1):+.2f} %')
+    out += [f'| {name} | ' + ' | '.join(cells) + ' |' for name, cells in rows.items()]
+    return out
+
+
 SECTIONS = {'table_6_16': section_table_6_16, 'roundtrip': section_roundtrip,
             'variant': section_variant, 'objective_range': section_objective_range,
             'joint45': section_joint45, 'optimised': section_optimised,
-            'table_6_14': section_table_6_14, 'tracking': section_tracking, 'g4': section_g4}
+            'table_6_14': section_table_6_14, 'tracking': section_tracking, 'g4': section_g4,
+            'interval_mean': section_interval_mean, 'stribeck_readings': section_stribeck_readings}
