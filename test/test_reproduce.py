@@ -18,8 +18,8 @@ from rpc_planning.core.planning.thesis_code import THESIS_CODE_LOADS  # noqa: E4
 
 # Sections that depend on the spline, the model and the thesis' numbers only, not on the
 # planner's search (a planner change must not make this test stale): Tables 6.16, 6.19
-# (torques of joints 4-5), 6.10, the d1/d2 convention and g7.
-REDUCED = ('table_6_16', 'joint45', 'case3', 'd1d2', 'g4')
+# (torques of joints 4-5), 6.10, the d1/d2 convention, the cylinder parabola and g7.
+REDUCED = ('table_6_16', 'joint45', 'case3', 'd1d2', 'cylinder', 'g4')
 
 
 def _run(*args, cwd=ROOT):
@@ -60,6 +60,27 @@ def test_case3_reconstruction_matches_table_6_10():
         for (objective, step), printed in zip(model, rows):
             assert printed[0] == pytest.approx(objective, abs=0.02)
             assert printed[1] == pytest.approx(step, abs=0.015)
+
+
+def test_the_thesis_cylinder_parabola_reproduces_tables_6_8_and_6_9():
+    from thesis_data import CASE_START_GOAL, TABLE_6_10_GA_D, TABLE_PATH_CYLINDER
+    par = pa.cylinder_parabola(TABLE_6_10_GA_D['cylinder'])     # fitted on case 3 only
+    assert par['vertex'] == pytest.approx(pa.CENTRE[1] - 7.0, abs=1e-3)   # P5 (Eq. 4.7)
+    assert par['p'] == pytest.approx(60.033, abs=1e-3)
+    assert pa.tangent_parabola()['p'] == pytest.approx(2.079, abs=1e-3)   # ours: via P1, P2
+    worst_2d, worst_3d = 0.0, 0.0
+    for (case, _), rows in TABLE_PATH_CYLINDER.items():
+        start, goal = CASE_START_GOAL[case]
+        for height in (None, pa.CENTRE[2]):
+            _, res = pa.reconstruct_steps(rows, start, goal, lambda u, z=height:
+                                          pa.parabola_distances(u, par['y_directrix'],
+                                                                par['y_focus'], z))
+            if height is None:
+                worst_2d = max(worst_2d, float(np.abs(res).max()))
+            else:
+                worst_3d = max(worst_3d, float(np.abs(res).max()))
+    assert worst_2d < 0.01            # every printed row of cases 1 and 2, 4 equations each
+    assert worst_3d > 0.5             # the 3D reading does not fit case 1
 
 
 def test_scipy_oracle_agrees_with_the_project_spline():

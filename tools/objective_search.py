@@ -51,13 +51,15 @@ def objective_interpretations(robot, t, q, qd, qdd):
     ]
 
 
-def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_code'):
+def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_code',
+                  v_min=None):
     """
     Minimise an objective over the symmetric interval shape at the duration of h_ref.
 
     ``objective``: 'force_thesis_code', 'force_thesis_code_intervals' or 'force_inertial'
     (Eq. 5.45 without gravity). Returns the optimal intervals (n_int,). SLSQP from the
-    reference shape and from uniform.
+    reference shape and from uniform; with ``v_min`` also subject to Eq. 5.55 (our reading,
+    2001 samples, 0.2 % margin).
     """
     n_int = len(h_ref)
     n_free = (n_int + 1) // 2
@@ -74,10 +76,16 @@ def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_co
             return float(simpson(np.sum(robot.actuator_forces(tau) ** 2, -1), x=t, axis=1)[0])
         return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
 
-    cons = {'type': 'eq', 'fun': lambda x: np.sum(symmetric(x, n_int)) - total}
+    cons = [{'type': 'eq', 'fun': lambda x: np.sum(symmetric(x, n_int)) - total}]
+    if v_min is not None:
+        def stribeck_margin(x):
+            t, states = interpolate(way, symmetric(x, n_int)[None], degree).sample(2001)
+            return -stribeck_violation(states[1], 1.002 * v_min)
+
+        cons.append({'type': 'ineq', 'fun': stribeck_margin})
     best = None
     for x0 in (h_ref[:n_free], np.full(n_free, total / n_int)):
-        sol = minimize(cost, x0, method='SLSQP', constraints=[cons],
+        sol = minimize(cost, x0, method='SLSQP', constraints=cons,
                        bounds=[(0.05, total)] * n_free, options={'ftol': 1e-10, 'maxiter': 300})
         if best is None or sol.fun < best.fun:
             best = sol

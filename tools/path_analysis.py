@@ -194,3 +194,57 @@ def tangent_parabola(centre=CENTRE, radius=7.0):
     """Our cylinder parabola (regions.py, Eq. 4.5-4.7): vertex at P5, through P1 and P2."""
     _, h, p = paraboloid(centre, radius, elevation=False)
     return {'vertex': h, 'p': p, 'y_directrix': h - p, 'y_focus': h + p}
+
+
+def scene_lengths(centre=CENTRE, radius=7.0):
+    """Lengths of the cylinder scene [cm] that a formula for the thesis' p could combine."""
+    length = float(np.hypot(centre[0], centre[1]))
+    tangent = float(np.sqrt(length ** 2 - radius ** 2))
+    return {'L': length, 'r': radius, 'tangent length': tangent,
+            'P1 x': radius * tangent / length, 'P1 y': tangent ** 2 / length,
+            'P5 y': length - radius, 'P1 y - P5 y': tangent ** 2 / length - length + radius,
+            'height': 30.0, 'z1': 21.3, 'z2': 51.3, 'centre z': float(centre[2]),
+            'y max': 52.24, 'y min': 12.24, 'x max': 50.0, 'R': 10.0, 'd_rel': 10.0,
+            '3D distance to centre': float(np.linalg.norm(centre)), 'd1 (DH)': 26.3}
+
+
+def formula_hits(target, lengths, rel=3e-4):
+    """Every a, a op b, a^2 / b (op in + - * /) and their square roots within ``rel``."""
+    values = dict(lengths)
+    items = list(lengths.items())
+    for name_a, a in items:
+        for name_b, b in items:
+            values[f'{name_a} + {name_b}'] = a + b
+            values[f'{name_a} - {name_b}'] = a - b
+            values[f'{name_a} * {name_b}'] = a * b
+            values[f'{name_a} / {name_b}'] = a / b
+            values[f'{name_a}^2 / {name_b}'] = a * a / b
+    values.update({f'sqrt({k})': np.sqrt(v) for k, v in list(values.items()) if v > 0})
+    return [k for k, v in values.items() if abs(v - target) <= rel * abs(target)]
+
+
+def cube_d1_combinations():
+    """
+    |d1| on the case-3 line (3D axis) for a vertex radius and a tangent radius of the cube.
+
+    The vertex at L - r_v (P5) and the surface through the tangent points of the sphere of
+    radius r_t (P1, P2), each r from the cube's dimensions or the sphere's 7 cm.
+
+    Returns
+    -------
+    list of (vertex radius name, tangent radius name, |d1|)
+
+    """
+    radii = {'5 (inscribed)': 5.0, '7.07 (edge midpoint)': np.sqrt(50.0),
+             '8.66 (circumscribed)': np.sqrt(75.0), '7 (the sphere)': 7.0}
+    length = float(np.linalg.norm(CENTRE))
+    depth = float((case3_points()[:1] @ paraboloid(CENTRE, 7.0)[0].T)[0, 1])   # along Y'
+    out = []
+    for name_v, r_v in radii.items():
+        for name_t, r_t in radii.items():
+            along = (length ** 2 - r_t ** 2) / length
+            lateral = r_t * np.sqrt(length ** 2 - r_t ** 2) / length
+            h = length - r_v
+            p = lateral ** 2 / (4.0 * (along - h))
+            out.append((name_v, name_t, abs(depth - (h - p))))
+    return out

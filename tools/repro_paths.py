@@ -153,6 +153,14 @@ def section_d1d2(ctx):
         out.append(f'| {label} | {coefficients[0]:.4f} | {coefficients[1]:.4f} | '
                    f'{coefficients[2]:.2f} (√ = {np.sqrt(coefficients[2]):.3f}) | '
                    f'{fmt(residual, 3)} |')
+    out += ['', 'Cube: |d1| on the case-3 line for the 3D-axis paraboloid with its vertex at '
+            'L − r_v and its surface through the tangent points of radius r_t '
+            '(`path_analysis.cube_d1_combinations`), against the printed '
+            f'{cube[:, 0].mean():.4f}:',
+            '', '| vertex radius r_v | tangent radius r_t | abs(d1) | difference |',
+            '|---|---|---|---|']
+    for name_v, name_t, d1 in pa.cube_d1_combinations():
+        out.append(f'| {name_v} | {name_t} | {d1:.4f} | {d1 - cube[:, 0].mean():+.4f} |')
     focus = pa.directrix_focus(points, pa.CENTRE, 7.0)[1]
     out += ['', f'Distance to the 3D-axis focus of the sphere (r = 7): {fmt(focus)} cm against '
             f'the printed d2 {fmt(sphere[:, 1])}.']
@@ -192,6 +200,14 @@ def section_cylinder(ctx):
             if height is None:
                 pts = '; '.join(fmt(u, 4) for u in points)
         out.append(f'| {case} | {alg.upper()} | {cells[0]} | {cells[1]} | {pts} |')
+    lengths = pa.scene_lengths()
+    hits = {name: pa.formula_hits(value, lengths) for name, value in
+            (('p', par['p']), ('4p', 4 * par['p']), ('the focus y', par['y_focus']),
+             ('|the directrix y|', -par['y_directrix']))}
+    out += ['', 'Where p could come from (`path_analysis.formula_hits`: every a, a ± b, a b, '
+            'a / b, a² / b and their square roots of the lengths ' + ', '.join(lengths)
+            + ', within 3e-4): ' + '; '.join(f'{k}: {", ".join(v) if v else "none"}'
+                                              for k, v in hits.items()) + '.']
     return out
 
 

@@ -381,6 +381,21 @@ def section_interval_mean(ctx):
                      f'{found[k][0]:.4g} ({100 * (found[k][0] / ref["objective"] - 1):+.2f} %)'
                      for k in ('min', 'max')]
             out.append(f'| {alg.upper()} | {label} | {cells[0]} | {cells[1]} |')
+    out += ['', "The variant's own optimum at each row's published duration (SLSQP over the six "
+            'free intervals with Eq. 5.55, from the free fit and from uniform; '
+            '`objective_search.optimal_shape`):', '',
+            '| row | h1..h6 [s] | objective | vs thesis | worst kinematic peak vs thesis |',
+            '|---|---|---|---|---|']
+    for alg in ROWS:
+        ref = ta.TABLE_6_19[alg]
+        h_opt = osr.optimal_shape(ctx.robot, ctx.way, ctx.fit(alg)[0],
+                                  objective='force_thesis_code_intervals', v_min=v_min)
+        value = float(force_thesis_code_intervals(ctx.robot,
+                                                  interpolate(ctx.way, h_opt[None], 5))[0])
+        err = ta.spline_peaks(ctx.way, h_opt) / ta.thesis_matrix(ref) - 1.0
+        out.append(f'| {alg.upper()} | {fmt(h_opt[:6])} | {value:.5g} | '
+                   f'{100 * (value / ref["objective"] - 1):+.2f} % | '
+                   f'{100 * np.abs(err).max():.1f} % |')
     request = rpc_io.load_scenario(rpc_io.scenario_path(SCENARIO))
     request['options']['objective'] = 'force_thesis_code_intervals'
     res = plan(request, ctx.robot)

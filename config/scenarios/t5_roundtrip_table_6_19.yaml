@@ -6,7 +6,8 @@
 # published 9.9434 s and the Stribeck minimum velocity of Eq. 5.55 satisfied (the thesis
 # reports no violated limit; tools/thesis_analysis.py fit_intervals with v_min;
 # docs/reproduction.md, "Round trip"). At degree 5 the report's 15 peaks are within 0.63 % of
-# the table (test/test_reproduction_scenario.py); the force_thesis_code objective is +6.2 %.
+# the table (test/test_reproduction_scenario.py); the force_thesis_code objective is +6.2 %,
+# force_thesis_code_intervals (rpc-plan ... --objective force_thesis_code_intervals) +0.65 %.
 # This file reproduces the thesis' trajectory; it does not reproduce its optimisation (our
 # optimisers do not land on these intervals: docs/reproduction.md, "Our optimiser").
 name: t5_roundtrip_table_6_19

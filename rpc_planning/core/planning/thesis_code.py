@@ -19,7 +19,11 @@ round-trip T5 whose intervals reproduce the 15 kinematic peaks of the FMA row. W
   = 1.28 N m on joint 4 is 30 times the published 0.0409 N m peak).
 
 The three loads are fitted (three numbers for three peaks); the objective value, the PSO and GA
-rows and the interval optimality are predictions, measured in ``docs/reproduction.md``. This
+rows and the interval optimality are predictions, measured in ``docs/reproduction.md``.
+The time average is 2-8 % above Table 6.19 (depending on the intervals, which the peaks leave
+loose); ``force_thesis_code_intervals`` averages the same forces per interval (each interval
+sampled alike, as a code that evaluates the spline interval by interval and averages all its
+samples would) and is within 1 % of all three rows with every constraint satisfied. This
 is a reconstruction of what the thesis' code evidently computed, not a physical model: use it
 to reproduce Table 6.19, not to plan for the real robot.
 """
