@@ -272,6 +272,26 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
     return out
 
 
+def knot_span_average(robot, way, h):
+    """
+    Average the mean squared force over the knot spans instead of the intervals.
+
+    The degree-5 virtual knots (Eq. 5.16, 5.17) split the first and the last interval at
+    their midpoints: 14 spans for 12 intervals.
+    """
+    nodes, weights = np.polynomial.legendre.leggauss(16)
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    times = np.r_[0.0, np.cumsum(h)]
+    edges = np.r_[times[0], 0.5 * (times[0] + times[1]), times[1:-1],
+                  0.5 * (times[-2] + times[-1]), times[-1]]
+    means = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        q, qd, qdd = spline.evaluate((a + 0.5 * (b - a) * (nodes + 1.0))[None], 2)[:, 0]
+        force = robot.actuator_forces(thesis_code_torques(robot, q, qd, qdd))
+        means.append(0.5 * np.sum(force ** 2, -1) @ weights)
+    return float(np.mean(means))
+
+
 def stribeck_at_samples(way, h, v_min, n):
     """
     Eq. 5.55 (our reading) on ``n`` uniform samples of the spline only (both ends).

@@ -460,6 +460,8 @@ def section_stribeck_readings(ctx):
             values[f'Σ F² over {n} uniform samples / {n}'] = np.sum(fs ** 2) / n
         values['(1/12) Σ_i (1/h_i) ∫_i Σ F² dt (`force_thesis_code_intervals`)'] = \
             _both_averages(ctx, alg, True)[1]
+        values['the same over the 14 knot spans (virtual knots of Eq. 5.16-5.17 split h_1, '
+               'h_12)'] = osr.knot_span_average(ctx.robot, ctx.way, h)
         for name, value in values.items():
             rows.setdefault(name, []).append(f'{100 * (float(value) / ref - 1):+.2f} %')
     out += [f'| {name} | ' + ' | '.join(cells) + ' |' for name, cells in rows.items()]
