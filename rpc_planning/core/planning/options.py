@@ -9,6 +9,7 @@ declares its parameters from :func:`option_specs` (``rpc_planning/ros/parameters
 agree with it.
 """
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -78,7 +79,14 @@ def option(default, description, kind, citation='', **limits):
 
 def option_specs(cls) -> List[OptionSpec]:
     """List the :class:`OptionSpec` of every field of an options dataclass, in field order."""
-    return [OptionSpec(name=f.name, **f.metadata['spec']) for f in dataclasses.fields(cls)]
+    return list(_specs_of(cls))
+
+
+@functools.lru_cache(maxsize=None)
+def _specs_of(cls):
+    # The specs are fixed with the class (frozen dataclasses): built once per class, not per
+    # request (from_dict runs on every plan).
+    return tuple(OptionSpec(name=f.name, **f.metadata['spec']) for f in dataclasses.fields(cls))
 
 
 def check_value(spec: OptionSpec, value: Any) -> Optional[str]:

@@ -247,8 +247,15 @@ class ValidityChecker:
             return known[key]
 
         best = np.array([distance(f, flat) for f, flat in zip(firsts, seeds)])
-        if best.max() > self.margin:
-            bound = self._lower_bounds(rots, poss, best.max()).reshape(-1)
+        # Refine each group's bounds only up to its own estimate (a pair bounded above it
+        # cannot be the group's minimum; the largest estimate as one threshold refined far
+        # more pairs than the search visits). A single configuration's few pairs are left
+        # to FCL unrefined.
+        for g in np.flatnonzero((sizes > 1) & (best > self.margin)):
+            rows = slice(firsts[g], firsts[g] + sizes[g])
+            bound[spans[g]] = self._lower_bounds(np.ascontiguousarray(rots[:, rows]),
+                                                 np.ascontiguousarray(poss[:, rows]),
+                                                 best[g]).reshape(-1)
         for g, span in enumerate(spans):
             group = bound[span]
             for flat in np.argsort(group):
