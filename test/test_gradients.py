@@ -306,9 +306,68 @@ def test_pruned_clearance_is_exact(robot):
         assert np.argmin(banded) == np.argmin(brute)
 
 
-def test_warm_up_runs_every_stage(robot):
-    seconds = warm_up(robot)
-    assert 0.0 < seconds < 120.0
+#: Run in a fresh interpreter (this process has long compiled everything): warm up, then
+#: plan what users send, and list every Numba kernel that gained a signature (compiled or
+#: loaded from the cache) after the warm-up.
+_AFTER_WARM_UP = r"""
+import copy, json, sys
+import numpy as np
+from numba.core.registry import CPUDispatcher
+from rpc_planning.core.model.robot import RpcRobot
+from rpc_planning.core.planning.pipeline import plan
+from rpc_planning.core.planning.warm import warm_start_from
+from rpc_planning.core.planning.warmup import warm_up
+import gc
+
+def signatures():
+    return {f'{o.py_func.__module__}.{o.py_func.__name__}': len(o.signatures)
+            for o in gc.get_objects() if isinstance(o, CPUDispatcher)}
+
+robot = RpcRobot.from_config()
+warm_up(robot)
+before = signatures()
+statuses = []
+for request in json.loads(sys.argv[1]):
+    result = plan(request, robot)
+    statuses.append(result.status.name)
+    if result.ok and result.spline is not None and request.get('obstacles'):
+        splice = 0.3 * result.trajectory['motion_time_s']
+        states = result.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
+        moved = copy.deepcopy(request)
+        moved['obstacles'][0]['position'][0] += 0.01
+        statuses.append(plan(moved, robot, start_state={'q': states[0],
+                             'derivatives': states[1:4]},
+                             warm_start=warm_start_from(result, splice)).status.name)
+after = signatures()
+print(json.dumps({'new': sorted(k for k, v in after.items() if v != before.get(k, 0)),
+                  'statuses': statuses}))
+"""
+
+
+def test_warm_up_leaves_nothing_to_compile(robot):
+    """
+    After warm_up, no plan compiles or loads a kernel: "ready" means ready (issue 15).
+
+    Before the path-only plan was part of it, the detour map's kernel was compiled inside the
+    first path-only request of a fresh install (5 s, past that request's 2 s budget: the one
+    hang of the issue-14 fuzz run on 4bae542).
+    """
+    import json
+    import subprocess
+    import sys
+    requests = []
+    for name in ('case1_cube', 'case2_sphere', 't5'):
+        requests += [scenario(name), scenario(name, path_only=True),
+                     scenario(name, degree=7, algorithm='pso', iterations=2)]
+    joint = scenario('case1_cube')
+    joint['waypoints'] = {'joint': robot.inverse_kinematics(
+        np.asarray(joint['waypoints']['cartesian'])).tolist()}
+    requests.append(joint)
+    out = subprocess.run([sys.executable, '-c', _AFTER_WARM_UP, json.dumps(requests)],
+                         capture_output=True, text=True, timeout=900, check=True).stdout
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report['statuses'].count('OK') >= len(requests), report['statuses']
+    assert report['new'] == [], f'kernels first used after the warm-up: {report["new"]}'
 
 
 @pytest.mark.parametrize('name', THESIS[:9])

@@ -6,7 +6,11 @@ later ones load them from ``__pycache__`` (a fraction of a second). Either way i
 the first call, so :func:`warm_up` makes those calls with a small plan that goes through every
 stage: the path stage (``_path_kernel``, FCL), the interval optimisation with the online
 default ('gradient': ``_trajectory_kernel``) and with a thesis metaheuristic (the NumPy
-evaluator: ``_spline_kernel``, ``_dynamics_kernel``), and the dense re-check.
+evaluator: ``_spline_kernel``, ``_dynamics_kernel``), the dense re-check, and a path-only plan
+(the detour map of ``path_detour``, which a full plan reaches only when stepping fails: a
+fresh install once compiled it inside the first path-only request, 5 s past its budget).
+test_gradients.py::test_warm_up_leaves_nothing_to_compile checks that no kernel is compiled
+or loaded after it.
 """
 import time
 
@@ -31,6 +35,11 @@ def warm_up(robot=None):
     """
     from rpc_planning.core.planning.pipeline import plan
     started = time.perf_counter()
-    for options in ({'algorithm': 'gradient'}, {'algorithm': 'pso', 'iterations': 3}):
+    for options in ({'algorithm': 'gradient'}, {'algorithm': 'pso', 'iterations': 3},
+                    {'path_only': True}):
         plan(dict(WARMUP_REQUEST, options=options), robot)
+    try:   # the complete planner's bindings, imported by the first fallback otherwise
+        import ompl.geometric  # noqa: F401
+    except ImportError:
+        pass
     return time.perf_counter() - started
