@@ -20,7 +20,6 @@ from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_d
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.regions import JointSpaceCollision
 from rpc_planning.core.planning.warm import reuse_path, warm_start_from
-from rpc_planning.core.planning.warmup import warm_up
 
 THESIS = [f'case{c}_{o}' for c in (1, 2, 3) for o in ('cylinder', 'sphere', 'cube')] + \
     ['t5', 't7']
@@ -316,7 +315,6 @@ from numba.core.registry import CPUDispatcher
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.warm import warm_start_from
-from rpc_planning.core.planning.warmup import warm_up
 import gc
 
 def signatures():
