@@ -191,7 +191,10 @@ def _pull(checker, points, i, extra):
     """
     Move vertex i (in place) towards its neighbours' chord as far as valid; True if moved.
 
-    The largest of ``PULLS`` that keeps both segments valid, found by bisection.
+    The largest of ``PULLS`` that keeps both segments valid: the trial paths in one call, the
+    largest pull first (the full check stops at the first valid one; on bench_paths.py's
+    scenes the largest is valid in half the pulls, so this makes fewer checks than a
+    bisection, and needs no monotonicity).
     The chord itself is not tried: for a detour it is the refuted straight segment, and after
     the shortcut it is not valid either (else the vertex would be gone).
     """
@@ -201,19 +204,13 @@ def _pull(checker, points, i, extra):
     target = before + s * chord
     if np.linalg.norm(target - here) < 1e-4:
         return False
-    # Bisection over PULLS (decreasing): 2 checks for 3 fractions, as the sequential search
-    # where validity shrinks with the pull.
-    lo, hi, best = 0, len(PULLS) - 1, None
-    while lo <= hi:
-        mid = (lo + hi) // 2
-        trial = here + PULLS[mid] * (target - here)
-        if _first_path(checker, np.array([[before, trial, after]]), extra) == 0:
-            best, hi = trial, mid - 1
-        else:
-            lo = mid + 1
-    if best is None:
+    trials = here + np.array(PULLS)[:, None] * (target - here)
+    n = len(PULLS)
+    found = _first_path(checker, np.stack([np.repeat(before[None], n, 0), trials,
+                                           np.repeat(after[None], n, 0)], axis=1), extra)
+    if found < 0:
         return False
-    points[i] = best
+    points[i] = trials[found]
     return True
 
 
