@@ -27,6 +27,10 @@ taken as OMPL gives it (``verify=False``): OMPL's simplifier treats pieces of a 
 motion as valid, which the joint-space part of this rule does not guarantee, so a few of its
 paths fail the dense check.
 
+"Ours, the planner alone" is ``plan_cartesian_leg`` called as OMPL is (the construction of
+the ``ValidityChecker`` included, one leg, without the request's validation, the waypoint
+verdicts and the report's clearances), with its path judged the same way.
+
 Timing: each planner is called ``--repeat`` times per scene (3 by default), one after the
 other, and the least wall and CPU time count (on a machine shared with other jobs the
 scheduler adds delays that have nothing to do with either planner); the path of the first
@@ -45,6 +49,7 @@ from rpc_planning.core.io import scenarios as rpc_io
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.path_fallback import ompl_path, path_length
+from rpc_planning.core.planning.path_search import UNBOUNDED_FALLBACK_S, plan_cartesian_leg
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.validity import LINK_REACH, WORKSPACE_BOX, ValidityChecker
 
@@ -187,6 +192,15 @@ def main():
                            'false_verdict': result.status.name in (
                                'START_IN_COLLISION', 'GOAL_IN_COLLISION') and
                            end_free(robot, model, start) and end_free(robot, model, goal)}
+        # The planner alone, called as OMPL is: the same ValidityChecker construction, one
+        # leg, no request validation, waypoint verdicts or report clearances.
+        leg, elapsed, cpu = _timed(lambda: plan_cartesian_leg(
+            robot, ValidityChecker(robot, obstacles, model), start, goal, obstacles,
+            fallback_budget=UNBOUNDED_FALLBACK_S),
+            args.repeat)
+        ok = leg.ok and dense_valid(robot, model, leg.points)
+        row['ours_planner'] = {'ok': ok, 'time': elapsed, 'cpu': cpu,
+                               'length': path_length(leg.points) if ok else np.nan}
         variants = [('ompl', 'checker')] + ([('ompl_discrete', 'discrete')]
                                             if args.ompl_discrete else [])
         for key, motion in variants:
@@ -207,10 +221,11 @@ def main():
                                                          rows[9:]), ('all', rows)):
         print(f'| **{label}** | | | | | |')
         for key, name in (('ours', 'ours (default options)'),
+                          ('ours_planner', 'ours, the planner alone (as OMPL is called)'),
                           ('ompl', 'OMPL RRTConnect + simplify, our motion validator'),
                           ('ompl_discrete', 'OMPL RRTConnect + simplify, OMPL discrete motion '
                            'check')):
-            if key == 'ours' or key in keys:
+            if key in ('ours', 'ours_planner') or key in keys:
                 print(summarise(name, part, key))
     for key in keys:
         both = [r for r in rows if r['ours']['ok'] and r[key]['ok']]
@@ -220,11 +235,16 @@ def main():
             np.median([r[key]['time'] for r in rows])
         speed_cpu = np.median([r['ours']['cpu'] for r in rows]) / \
             np.median([r[key]['cpu'] for r in rows])
+        alone = np.median([r['ours_planner']['time'] for r in rows]) / \
+            np.median([r[key]['time'] for r in rows])
+        alone_cpu = np.median([r['ours_planner']['cpu'] for r in rows]) / \
+            np.median([r[key]['cpu'] for r in rows])
         print(f'\nvs {key}: solved by both {len(both)}; length ratio ours/OMPL median '
               f'{np.median(ratio):.3f}, p95 {np.percentile(ratio, 95):.3f}; median lengths '
               f'{np.median([r["ours"]["length"] for r in both]):.4f} / '
               f'{np.median([r[key]["length"] for r in both]):.4f} m; median time ratio '
-              f'{speed:.3f} (CPU {speed_cpu:.3f}); solved by OMPL but not by us: {missed}')
+              f'{speed:.3f} (CPU {speed_cpu:.3f}), the planner alone {alone:.3f} (CPU '
+              f'{alone_cpu:.3f}); solved by OMPL but not by us: {missed}')
     print(f"\nours, path stages only (sum of path.timing): median "
           f"{np.median([r['ours']['stages'] for r in rows]) * 1e3:.1f} ms; thesis scenes: "
           f"{[(r['name'], r['ours']['method']) for r in rows[:9]]}")
