@@ -18,6 +18,8 @@ valid (the largest of ``PULLS`` of the way), and optionally each corner cut (one
 replaced by two on its segments), all trial cuts of one vertex checked in one call. Every
 move keeps every segment valid, so the result is valid and no longer than the input.
 """
+import math
+
 import numpy as np
 
 from rpc_planning.core.planning.validity_batch import first_valid_group
@@ -41,15 +43,16 @@ _S = FRACTIONS
 _RATIO = np.where(_S[None, :] <= _S[:, None], _S[None, :] / _S[:, None],
                   (1 - _S[None, :]) / (1 - _S[:, None]))
 _NEEDED = np.append(OFFSETS, np.inf)        # by the outermost blocked index + 1
+_VIA_FRACTIONS = np.tile(FRACTIONS, DIRECTIONS)   # s_v of each (direction, fraction) row
 _UPPER = np.concatenate([[0.0], 0.5 * (OFFSETS[:-1] + OFFSETS[1:]), [np.inf]])  # by outer
 
 
 def _across(direction):
     """Two unit vectors across ``direction`` (3,): the vertical's part first, then the side."""
     up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
-    if np.linalg.norm(up) < 0.1:           # a near-vertical segment: start along x
+    if math.sqrt(up @ up) < 0.1:           # a near-vertical segment: start along x
         up = np.array([1.0, 0.0, 0.0]) - direction[0] * direction
-    up /= np.linalg.norm(up)
+    up /= math.sqrt(up @ up)
     d, u = direction, up                   # d x u, written out (np.cross is slow on (3,))
     return up, np.array([d[1] * u[2] - d[2] * u[1], d[2] * u[0] - d[0] * u[2],
                          d[0] * u[1] - d[1] * u[0]])
@@ -89,7 +92,7 @@ def via_candidates(checker, a, b):
 
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
-    direction = (b - a) / np.linalg.norm(b - a)
+    direction = (b - a) / math.sqrt((b - a) @ (b - a))
     up, side = _across(direction)
     ring = _COS * up + _SIN * side                                             # (D, 3)
     grid = ((a + FRACTIONS[:, None] * (b - a))[None, :, None] +
@@ -105,7 +108,7 @@ def via_candidates(checker, a, b):
     limit = np.min(upper[:, None, :] / _RATIO[None], axis=2).reshape(-1)
     keep = np.isfinite(offset) & (offset < limit)
     return (np.repeat(ring, len(FRACTIONS), axis=0)[keep], offset[keep],
-            np.tile(FRACTIONS, DIRECTIONS)[keep], limit[keep])
+            _VIA_FRACTIONS[keep], limit[keep])
 
 
 def _first_path(checker, paths, extra):
