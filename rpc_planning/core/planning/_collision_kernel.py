@@ -16,6 +16,9 @@ import numba
 import numpy as np
 
 BALL, BOX, CYLINDER = 0, 1, 2
+#: 1 / golden ratio, and the golden-section steps of the segment-to-obstacle distance.
+INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
+GOLDEN = 24
 
 
 @numba.njit(cache=True, nogil=True)
@@ -68,23 +71,33 @@ def pair_bounds(centres, axes, half, radius, obs_pos, obs_half, obs_kind, out):
                 else:
                     ex, ey, ez = obs_half[k, 0], obs_half[k, 1], obs_half[k, 2]
                     kind = obs_kind[k]
-                    # The distance to a convex set along a segment is convex: ternary search,
-                    # then subtract the final bracket (the distance is 1-Lipschitz in t).
-                    lo, hi = -h, h
-                    for _ in range(40):
-                        t1 = lo + (hi - lo) / 3.0
-                        t2 = hi - (hi - lo) / 3.0
+                    # The distance to a convex set along a segment is convex: golden-section
+                    # search (one evaluation per step, GOLDEN steps shrink the bracket to
+                    # 0.618^GOLDEN of the segment, ~1e-5 m for the arm), then subtract the
+                    # final bracket (the distance is 1-Lipschitz in t and its minimiser stays
+                    # in the bracket). A sphere link (h = 0) needs one evaluation.
+                    if h > 0.0:
+                        lo, hi = -h, h
+                        t1 = hi - INV_PHI * (hi - lo)
+                        t2 = lo + INV_PHI * (hi - lo)
                         f1 = _enclosure_distance(kind, cx + t1 * ax, cy + t1 * ay,
                                                  cz + t1 * az, ox, oy, oz, ex, ey, ez)
                         f2 = _enclosure_distance(kind, cx + t2 * ax, cy + t2 * ay,
                                                  cz + t2 * az, ox, oy, oz, ex, ey, ez)
-                        if f1 <= f2:
-                            hi = t2
-                        else:
-                            lo = t1
-                    t = 0.5 * (lo + hi)
-                    d = _enclosure_distance(kind, cx + t * ax, cy + t * ay, cz + t * az, ox,
-                                            oy, oz, ex, ey, ez) - (hi - lo)
+                        for _ in range(GOLDEN):
+                            if f1 <= f2:
+                                hi, t2, f2 = t2, t1, f1
+                                t1 = hi - INV_PHI * (hi - lo)
+                                f1 = _enclosure_distance(kind, cx + t1 * ax, cy + t1 * ay,
+                                                         cz + t1 * az, ox, oy, oz, ex, ey, ez)
+                            else:
+                                lo, t1, f1 = t1, t2, f2
+                                t2 = lo + INV_PHI * (hi - lo)
+                                f2 = _enclosure_distance(kind, cx + t2 * ax, cy + t2 * ay,
+                                                         cz + t2 * az, ox, oy, oz, ex, ey, ez)
+                        d = min(f1, f2) - (hi - lo)
+                    else:
+                        d = _enclosure_distance(kind, cx, cy, cz, ox, oy, oz, ex, ey, ez)
                     bound = d - radius[link] if d > 0.0 else -np.inf
                 # Margin for FCL's own tolerance (GJK/EPA): never prune a pair FCL puts lower.
                 out[n, link * n_obs + k] = bound - 1e-6

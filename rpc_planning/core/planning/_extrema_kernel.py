@@ -242,3 +242,91 @@ def critical_kernel(scaled, band, u_out, value_out, curv_out):
             c[k] = scaled[k, col]
         column_critical(c, deg, band[col], binom, d, chain, roots, counts, u_out[col],
                         value_out[col], curv_out[col])
+
+
+@numba.njit(cache=True, nogil=True)
+def derivative_range_kernel(coeffs, length, powers, orders, lo, hi, x_lo, x_hi):
+    """
+    Exact min/max on [0, length] of derivatives ``orders`` of each column of ``coeffs``.
+
+    ``coeffs`` (deg + 1, N) ascending in the local x, ``length`` (N,), ``powers`` (deg + 1, N)
+    = length ** k (by NumPy, whose pow the reference uses); writes (len(orders), N)
+    arrays: the range of d^m/dx^m and where it is reached (local x). The same arithmetic as
+    ``extrema.polynomial_range(derivative_coefficients(coeffs, m), length)`` (the derivative's
+    coefficients, scaled to u = x / length, then :func:`column_range`), one pass for every
+    order instead of one NumPy round trip per order (the final check, issue 15).
+    """
+    deg = coeffs.shape[0] - 1
+    c = np.empty(deg + 1)
+    d = np.empty(deg + 1)
+    chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
+    roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
+    counts = np.zeros(MAX_DEGREE + 1, np.int64)
+    for i in range(orders.shape[0]):
+        m = orders[i]
+        n = deg - m
+        binom = pascal(n)
+        falling = np.empty(n + 1)
+        for k in range(n + 1):
+            f = 1.0
+            for r in range(m):
+                f *= k + m - r
+            falling[k] = f
+        for col in range(coeffs.shape[1]):
+            L = length[col]
+            for k in range(n + 1):
+                c[k] = coeffs[k + m, col] * falling[k] * powers[k, col]
+            a, b, ua, ub = column_range(c, n, np.inf, -np.inf, binom, d, chain, roots, counts)
+            lo[i, col], hi[i, col] = a, b
+            x_lo[i, col], x_hi[i, col] = ua * L, ub * L
+
+
+@numba.njit(cache=True, nogil=True)
+def joint_range_kernel(coeffs, length, powers, orders, lo, hi, seg_lo, seg_hi, x_lo, x_hi):
+    """
+    Exact min/max over every segment of derivatives ``orders``, per joint.
+
+    ``coeffs`` (deg + 1, n_seg, n_j) ascending in the local x of each segment, ``length`` and
+    ``powers`` as in :func:`derivative_range_kernel` per segment ((n_seg,), (deg + 1, n_seg));
+    writes (len(orders), n_j) arrays: the range over all segments, the segment and local x
+    where it is reached (first segment on ties). A segment whose Bernstein hull lies inside
+    the range already reached cannot widen it and skips the root finding, so the range stays
+    exact (the per-segment ranges of :func:`derivative_range_kernel`, reduced).
+    """
+    deg = coeffs.shape[0] - 1
+    n_seg, n_j = coeffs.shape[1], coeffs.shape[2]
+    c = np.empty(deg + 1)
+    d = np.empty(deg + 1)
+    chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
+    roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
+    counts = np.zeros(MAX_DEGREE + 1, np.int64)
+    for i in range(orders.shape[0]):
+        m = orders[i]
+        n = deg - m
+        binom = pascal(n)
+        falling = np.empty(n + 1)
+        for k in range(n + 1):
+            f = 1.0
+            for r in range(m):
+                f *= k + m - r
+            falling[k] = f
+        for j in range(n_j):
+            g_lo, g_hi = np.inf, -np.inf
+            s_lo = s_hi = 0
+            u_lo = u_hi = 0.0
+            for s in range(n_seg):
+                for k in range(n + 1):
+                    c[k] = coeffs[k + m, s, j] * falling[k] * powers[k, s]
+                if s > 0 and n >= 2:
+                    b_lo, b_hi = _hull(c, n, binom)
+                    if b_lo >= g_lo and b_hi <= g_hi:
+                        continue
+                a, b, ua, ub = column_range(c, n, np.inf, -np.inf, binom, d, chain, roots,
+                                            counts)
+                if a < g_lo:
+                    g_lo, s_lo, u_lo = a, s, ua * length[s]
+                if b > g_hi:
+                    g_hi, s_hi, u_hi = b, s, ub * length[s]
+            lo[i, j], hi[i, j] = g_lo, g_hi
+            seg_lo[i, j], seg_hi[i, j] = s_lo, s_hi
+            x_lo[i, j], x_hi[i, j] = u_lo, u_hi

@@ -17,7 +17,8 @@ import dataclasses
 
 import numpy as np
 
-from rpc_planning.core.planning._extrema_kernel import critical_kernel, range_kernel
+from rpc_planning.core.planning._extrema_kernel import critical_kernel, \
+    derivative_range_kernel, joint_range_kernel, range_kernel
 
 
 def _falling(k, m):
@@ -71,6 +72,59 @@ def polynomial_range(coeffs, length, band=None):
     range_kernel(scaled, band_lo, band_hi, lo, hi, u_lo, u_hi)
     return (lo.reshape(shape), hi.reshape(shape), u_lo.reshape(shape) * length,
             u_hi.reshape(shape) * length)
+
+
+def derivative_ranges(coeffs, length, orders):
+    """
+    :func:`polynomial_range` of several derivatives of the same polynomials, in one pass.
+
+    ``derivative_ranges(c, L, orders)[i]`` equals ``polynomial_range(
+    derivative_coefficients(c, orders[i]), L)`` (no band): one compiled call for every order.
+
+    Returns
+    -------
+    list of (lo, hi, x_lo, x_hi), one per order, each of shape ``coeffs.shape[1:]``
+
+    """
+    shape = coeffs.shape[1:]
+    deg = coeffs.shape[0] - 1
+    flat = np.ascontiguousarray(np.asarray(coeffs, float).reshape(deg + 1, -1))
+    length = np.ascontiguousarray(np.broadcast_to(length, shape), float).ravel()
+    orders = np.asarray(orders, np.int64)
+    powers = length[None] ** np.arange(deg + 1)[:, None]
+    out = [np.empty((orders.size, flat.shape[1])) for _ in range(4)]
+    derivative_range_kernel(flat, length, powers, orders, *out)
+    return [tuple(a[i].reshape(shape) for a in out) for i in range(orders.size)]
+
+
+def joint_ranges(coeffs, length, orders):
+    """
+    Exact range over all segments of several derivatives, per joint, in one compiled pass.
+
+    Parameters
+    ----------
+    coeffs : ndarray, shape (deg + 1, n_seg, n_joints)
+        Ascending coefficients in each segment's local x.
+    length : ndarray, shape (n_seg,)
+    orders : sequence of int
+
+    Returns
+    -------
+    list of (lo, hi, seg_lo, seg_hi, x_lo, x_hi), one per order, each of shape (n_joints,):
+    the min and max of :func:`polynomial_range` over the segments, and the segment and local
+    x where they are reached.
+
+    """
+    deg = coeffs.shape[0] - 1
+    coeffs = np.ascontiguousarray(coeffs, float)
+    length = np.ascontiguousarray(length, float)
+    powers = length[None] ** np.arange(deg + 1)[:, None]
+    orders = np.asarray(orders, np.int64)
+    shape = (orders.size, coeffs.shape[2])
+    lo, hi, x_lo, x_hi = (np.empty(shape) for _ in range(4))
+    seg_lo, seg_hi = (np.empty(shape, np.int64) for _ in range(2))
+    joint_range_kernel(coeffs, length, powers, orders, lo, hi, seg_lo, seg_hi, x_lo, x_hi)
+    return [(lo[i], hi[i], seg_lo[i], seg_hi[i], x_lo[i], x_hi[i]) for i in range(orders.size)]
 
 
 @dataclasses.dataclass
@@ -127,12 +181,14 @@ def spline_extrema(spline, orders=(0, 1, 2, 3), band=None):
     """
     coeffs, _ = spline.taylor_coefficients()            # (p+1, n_cand, n_spans, n_j)
     starts, lengths = span_lengths(spline)
-    out = {}
-    for m in orders:
-        lo, hi, x_lo, x_hi = polynomial_range(derivative_coefficients(coeffs, m),
-                                              lengths[..., None], band=band)
-        out[m] = SpanExtrema(lo, hi, starts[..., None] + x_lo, starts[..., None] + x_hi)
-    return out
+    orders = list(orders)
+    if band is None:
+        ranges = derivative_ranges(coeffs, lengths[..., None], orders)
+    else:
+        ranges = [polynomial_range(derivative_coefficients(coeffs, m), lengths[..., None],
+                                   band=band) for m in orders]
+    return {m: SpanExtrema(lo, hi, starts[..., None] + x_lo, starts[..., None] + x_hi)
+            for m, (lo, hi, x_lo, x_hi) in zip(orders, ranges)}
 
 
 def critical_points(spline, order, band=None):

@@ -17,6 +17,7 @@ the report's trajectory and peaks are made of. :func:`verify` then checks
 The result (:class:`Verification`) holds, per family, the normalised violation (max over 1
 and 2), a :class:`constraints.Finding` (where and by how much) and the peaks.
 """
+import collections.abc
 import dataclasses
 
 import numpy as np
@@ -25,7 +26,8 @@ from rpc_planning.core import validation
 from rpc_planning.core.errors import InvalidInputError
 from rpc_planning.core.planning.constraints import TrajectorySamples
 from rpc_planning.core.planning.evaluator import gravity_torques
-from rpc_planning.core.planning.extrema import derivative_coefficients, polynomial_range
+from rpc_planning.core.planning.extrema import derivative_coefficients, joint_ranges, \
+    spline_extrema
 
 #: Tolerance on a normalised violation (and 1 nm on clearance): round-off, not slack.
 TOLERANCE = 1e-9
@@ -169,8 +171,9 @@ class Verification:
     violations : dict of str -> float
         Normalised violation per family (0 = satisfied), the max over the exact spline and the
         JTC interpolation; collision in metres of penetration.
-    findings : dict of str -> Finding
-        Where each family is worst (spline or JTC, whichever is worse).
+    findings : Mapping of str -> Finding
+        Where each family is worst (spline or JTC, whichever is worse); located when first
+        read (the repairs and messages read only the violated families).
     peaks : dict of str -> list of float
         max |.| per joint of velocity, acceleration, jerk, torque over everything checked.
     min_clearance : float or None
@@ -201,6 +204,35 @@ class Verification:
 
     def worst(self):
         return max(self.violations, key=self.violations.get)
+
+
+class _Findings(collections.abc.Mapping):
+    """The families' :class:`constraints.Finding`, each located when first read."""
+
+    def __init__(self, constraints, samples):
+        self._constraints = {c.name: c for c in constraints}
+        self._samples = samples
+        self._found = {}
+        self._worse = {}          # family -> Finding fields of the controller's interpolation
+
+    def worse_between_points(self, name, **fields):
+        """The controller's interpolation is worse than the spline for family ``name``."""
+        self._worse[name] = fields
+        self._found.pop(name, None)
+
+    def __getitem__(self, name):
+        if name not in self._found:
+            finding = self._constraints[name].locate(self._samples)
+            if name in self._worse:
+                finding = dataclasses.replace(finding, **self._worse[name])
+            self._found[name] = finding
+        return self._found[name]
+
+    def __iter__(self):
+        return iter(self._constraints)
+
+    def __len__(self):
+        return len(self._constraints)
 
 
 def _refine_times(t_grid, active, n=REFINE):
@@ -266,6 +298,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     for j in range(ratio.shape[1]):
         active |= _local_peaks(ratio[:, j], ACTIVE_TORQUE * ratio[:, j].max())
     probe = TrajectorySamples(spline, t[None], None, None)
+    probe._extrema = spline_extrema(spline)           # every order in one compiled pass
     acc = probe.extrema(2)
     t_acc = np.concatenate((acc.t_hi.ravel(), acc.t_lo.ravel()))
     extra = np.concatenate((_refine_times(t_check, active), t_acc))
@@ -277,8 +310,8 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     # t_all = the check samples, then the torque refinement and acceleration extrema, then
     # the clearance refinement.
     t_all = np.concatenate((t_check, extra, t_near))[None]
-    states = spline.evaluate(t_all, 3)
-    states[:, 0, :n_check] = np.stack(check[:4])
+    states = np.concatenate((np.stack(check[:4])[:, None],
+                             spline.evaluate(t_all[:, n_check:], 3)), axis=2)
     q, qd, qdd = states[0, 0], states[1, 0], states[2, 0]
     tau = np.concatenate((check[4], robot.inverse_dynamics(q[n_check:], qd[n_check:],
                                                            qdd[n_check:])))
@@ -291,7 +324,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
                                 clearance=clear_all)
     samples._extrema = probe._extrema
     spline_ev = {c.name: float(c.margin(samples)[0]) for c in evaluator.constraints}
-    findings = {c.name: c.locate(samples) for c in evaluator.constraints}
+    findings = _Findings(evaluator.constraints, samples)
     if collision is None:
         spline_ev['collision'] = 0.0
 
@@ -300,23 +333,24 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     peaks_jtc = {}
     jtc_ev = {}
     lower, upper = robot.joint_limits
-    lo, hi, x_lo, x_hi = polynomial_range(coeffs, dt[:, None])
+    # Per joint, the exact range over all segments (a segment that cannot widen it skips
+    # the root finding).
+    ranges = joint_ranges(coeffs, dt, (0, 1, 2, 3))
+    lo, hi = ranges[0][:2]
     over = np.maximum((hi - upper) / (upper - lower), (lower - lo) / (upper - lower))
     jtc_ev['joint_limits'] = float(over.max())
-    for order, name, limit in ((1, 'velocity', lim.velocity_max),
-                               (2, 'acceleration', lim.acceleration_max),
-                               (3, 'jerk', lim.jerk_max)):
-        lo, hi, x_lo, x_hi = polynomial_range(derivative_coefficients(coeffs, order),
-                                              dt[:, None])
-        peak = np.maximum(-lo, hi)                             # (n_seg, n_j)
-        peaks_jtc[name] = peak.max(axis=0)
+    for (lo, hi, s_lo, s_hi, x_lo, x_hi), (name, limit) in zip(ranges[1:], (
+            ('velocity', lim.velocity_max), ('acceleration', lim.acceleration_max),
+            ('jerk', lim.jerk_max))):
+        peak = np.maximum(-lo, hi)                             # (n_j,)
+        peaks_jtc[name] = peak
         jtc_ev[name] = float((peak / limit).max() - 1.0)
-        k, j = np.unravel_index(np.argmax(peak / limit), peak.shape)
         if jtc_ev[name] > spline_ev[name]:
-            xk = x_hi[k, j] if hi[k, j] >= -lo[k, j] else x_lo[k, j]
-            findings[name] = dataclasses.replace(
-                findings[name], excess=jtc_ev[name], joint=int(j), time=float(t[k] + xk),
-                value=float(peak[k, j]), family=f'{name} (controller interpolation)')
+            j = int(np.argmax(peak / limit))
+            k, xk = (s_hi[j], x_hi[j]) if hi[j] >= -lo[j] else (s_lo[j], x_lo[j])
+            findings.worse_between_points(
+                name, excess=jtc_ev[name], joint=j, time=float(t[k] + xk),
+                value=float(peak[j]), family=f'{name} (controller interpolation)')
     # Torque and clearance of the quintic at interior points of the segments next to an active
     # point; every segment, at <= CHECK_PERIOD, when the points are sparser than that.
     if n_check == t.size:
@@ -335,8 +369,8 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         peaks_jtc['torque'] = np.abs(tau_j).reshape(-1, tau_j.shape[-1]).max(axis=0)
         if jtc_ev['torque'] > spline_ev['torque']:
             s, i, j = np.unravel_index(np.argmax(r), r.shape)
-            findings['torque'] = dataclasses.replace(
-                findings['torque'], excess=jtc_ev['torque'], joint=int(j),
+            findings.worse_between_points(
+                'torque', excess=jtc_ev['torque'], joint=int(j),
                 time=float(t[seg[s]] + x[seg[s], i]), value=float(tau_j[s, i, j]),
                 family='torque (controller interpolation)')
     min_clearance = None
@@ -348,8 +382,8 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
             jtc_ev['collision'] = float(-c_j.min())
             if -c_j.min() > spline_ev['collision']:
                 s, i = np.unravel_index(np.argmin(c_j), c_j.shape)
-                findings['collision'] = dataclasses.replace(
-                    findings['collision'], excess=float(-c_j.min()),
+                findings.worse_between_points(
+                    'collision', excess=float(-c_j.min()),
                     time=float(t[seg_c[s]] + x[seg_c[s], i]), value=float(c_j.min()),
                     family='collision (controller interpolation)')
             min_clearance = min(min_clearance, float(c_j.min()))
