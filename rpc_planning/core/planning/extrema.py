@@ -106,7 +106,9 @@ def joint_ranges(coeffs, length, orders):
     coeffs : ndarray, shape (deg + 1, n_seg, n_joints)
         Ascending coefficients in each segment's local x.
     length : ndarray, shape (n_seg,)
+        Segment lengths.
     orders : sequence of int
+        Derivative orders (0 = the polynomials themselves).
 
     Returns
     -------

@@ -216,7 +216,7 @@ class _Findings(collections.abc.Mapping):
         self._worse = {}          # family -> Finding fields of the controller's interpolation
 
     def worse_between_points(self, name, **fields):
-        """The controller's interpolation is worse than the spline for family ``name``."""
+        """Record that the controller's interpolation is worse than the spline for ``name``."""
         self._worse[name] = fields
         self._found.pop(name, None)
 
