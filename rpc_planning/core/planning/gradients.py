@@ -20,6 +20,8 @@ all (multi-start: the Stribeck rule of Eq. 5.55 splits the feasible set into isl
 a warm start (``GradientSettings.warm_start``, unit coordinates) for replans. It keeps the
 optimiser contract of ``optim.base``.
 """
+import functools
+
 import numpy as np
 from scipy.optimize import minimize as scipy_minimize
 
@@ -34,6 +36,11 @@ MAXITER = 60
 #: SLSQP's relative objective tolerance from a warm start: 1e-6 of the objective, far
 #: inside the 1 % objective bound of issue 15, and a few iterations instead of tens.
 WARM_FTOL = 1e-6
+#: SLSQP iterations of a replan from the executing plan's times (``pipeline._optimise``).
+#: It starts next to its optimum: on the 21 replans of bench_online's first scenes (splice at
+#: 30 %, obstacles moved 1 cm) the unlimited run took 3-8 iterations, and 3 changed the
+#: objective by <= 0.4 % (median 0) for about half the SLSQP time (issue 15).
+REPLAN_MAXITER = 3
 #: Relative objective agreement of two feasible multi-start ends taken as the optimum.
 AGREE = 1e-6
 STARTS = 3
@@ -133,10 +140,13 @@ class CompiledEvaluation:
         return objective, margins + backoff
 
 
+@functools.lru_cache(maxsize=None)
 def family_of_column(n_joints):
     """Family index of every per-joint margin column (CompiledEvaluation, per_joint)."""
-    return np.r_[np.repeat(np.arange(len(CONSTRAINT_FAMILIES) - 1), n_joints),
-                 len(CONSTRAINT_FAMILIES) - 1]
+    out = np.r_[np.repeat(np.arange(len(CONSTRAINT_FAMILIES) - 1), n_joints),
+                len(CONSTRAINT_FAMILIES) - 1]
+    out.flags.writeable = False      # shared by every call (cached)
+    return out
 
 
 def collision_row(check):
@@ -237,13 +247,14 @@ def _starts(derivatives, lower, upper, rng, n_ray=24, n_random=128):
 
 def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
     """
-    One SLSQP run from x0; returns (x, f, violation, iterations).
+    One SLSQP run from x0; returns (x, f, violation, iterations, f0, violation0).
 
     ``ftol`` is SLSQP's tolerance on the objective scaled by its value at x0 (a relative
     change): :data:`WARM_FTOL` for a warm start, which begins near its optimum.
 
     Values and Jacobians are cached per point: a line-search point costs one candidate, a
-    Jacobian n + 1 in one batch (the base point included).
+    Jacobian n + 1 in one batch (the base point included). f0, violation0 are the values at
+    the start (clipped to the box).
     """
     values, jacobians = {}, {}
 
@@ -271,7 +282,7 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
             jacobians[key] = (df, dg)
         return jacobians[key]
 
-    f0 = value(x0)[0]
+    f0, g0 = value(x0)
     scale = abs(f0) if f0 and np.isfinite(f0) else 1.0
     result = scipy_minimize(
         lambda x: value(x)[0] / scale, x0, jac=lambda x: jacobian(x)[0] / scale,
@@ -292,7 +303,7 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
         ok = np.flatnonzero(np.clip(gs, 0.0, None).sum(axis=1) <= 0)
         if ok.size:
             x, f, v = batch[ok[0]], fs[ok[0]], 0.0
-    return x, float(f), v, int(result.nit)
+    return x, float(f), v, int(result.nit), float(f0), float(np.clip(g0, 0.0, None).sum())
 
 
 def minimize(problem, bounds, rng, settings):
@@ -318,15 +329,14 @@ def minimize(problem, bounds, rng, settings):
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
             raise Cancelled()
-        x, f, v, nit = _slsqp(derivatives, x0, maxiter,
-                              WARM_FTOL if warm is not None else 1e-10)
+        x, f, v, nit, f0, v0 = _slsqp(
+            derivatives, x0, int(settings.warm_maxiter or maxiter) if warm is not None
+            else maxiter, WARM_FTOL if warm is not None else 1e-10)
         iterations += nit
-        f0, g0 = derivatives.margins(x0[None])
-        v0 = float(np.clip(g0[0], 0.0, None).sum())
         # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
         confirmed = (warm is None and best is not None and best[2] <= 0 and v <= 0
                      and abs(f - best[1]) <= AGREE * abs(best[1]))
-        for cand in ((x, f, v), (x0, float(f0[0]), v0)):
+        for cand in ((x, f, v), (x0, f0, v0)):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
         if confirmed:
@@ -346,7 +356,7 @@ def minimize(problem, bounds, rng, settings):
             warm = None
             starts = _starts(derivatives, lower, upper, rng)[:int(settings.starts or 1)]
             for x0 in starts:
-                x, f, v, nit = _slsqp(derivatives, x0, maxiter)
+                x, f, v, nit = _slsqp(derivatives, x0, maxiter)[:4]
                 iterations += nit
                 if _better(f, v, best[1], best[2]):
                     best = (x, f, v)
@@ -368,7 +378,7 @@ def minimize(problem, bounds, rng, settings):
         if found.x is not None and found.violation <= 0 and \
                 _better(found.objective, found.violation, best[1], best[2]):
             best = (found.x, found.objective, found.violation)
-            x, f, v, nit = _slsqp(derivatives, found.x, maxiter)
+            x, f, v, nit = _slsqp(derivatives, found.x, maxiter)[:4]
             iterations += nit
             if _better(f, v, best[1], best[2]):
                 best = (x, f, v)
@@ -386,7 +396,7 @@ def minimize(problem, bounds, rng, settings):
             break
         derivatives.offset = np.maximum(derivatives.offset, np.where(
             short, fine - coarse + 2 * SLACK, 0.0))
-        x, f, v, nit = _slsqp(derivatives, best[0], maxiter)
+        x, f, v, nit = _slsqp(derivatives, best[0], maxiter)[:4]
         iterations += nit
         if v > 0:
             x, f, v = _slow_down(derivatives, best[0])

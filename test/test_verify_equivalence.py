@@ -1,0 +1,169 @@
+"""
+The final check after issue 15's speed-ups gives the verdicts of the check before them.
+
+``reference_check.reference_verify`` is ``verify.verify`` as of main 4bae542 (the per-order
+NumPy extrema, every sample's FCL clearance exact); the current ``verify`` computes the
+extrema of every order in one compiled pass, reduces the controller quintics' ranges per joint
+(skipping segments that cannot widen them), prunes FCL with golden-section capsule bounds and
+locates the findings lazily. On 240 checks (five scenes: thesis scenes with their obstacles
+and with obstacles grown so that the trajectory enters them, a random three-obstacle scene, T5
+without obstacles; tightened torque limits; four timings from 0.5x to 2.5x the planned
+intervals, randomly skewed; published grids from 3 ms to 1 s, the coarse ones with
+controller-only violations; 59 pass, 181 fail, every family is violated somewhere, 10 only
+between the points) they agree: the same verdict, the same violated families, the same
+violations and peaks to round-off, the same minimum clearance, the same findings of the
+violated families.
+"""
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from rpc_planning.core.io import scenarios as rpc_io
+from rpc_planning.core.model.robot import Limits
+from rpc_planning.core.planning.evaluator import TrajectoryEvaluator
+from rpc_planning.core.planning.extrema import derivative_coefficients, derivative_ranges, \
+    joint_ranges, polynomial_range
+from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.planning.pipeline import plan
+from rpc_planning.core.planning.verify import TOLERANCE, jtc_quintics, published_points, verify
+from reference_check import reference_verify
+
+SCENES = ['case1_cube', 'case2_cylinder', 'case3_sphere', 't5']
+RANDOM_SCENE = {'waypoints': {'cartesian': [[-0.25, 0.30, 0.42], [0.22, 0.36, 0.38]],
+                              'tool_angles': [-np.pi / 2, 0.0]},
+                'obstacles': [{'id': 'a', 'type': 'cube', 'edge': 0.06,
+                               'position': [0.0, 0.36, 0.46]},
+                              {'id': 'b', 'type': 'cylinder', 'radius': 0.03, 'height': 0.08,
+                               'position': [-0.1, 0.30, 0.30]},
+                              {'id': 'c', 'type': 'sphere', 'radius': 0.04,
+                               'position': [0.12, 0.42, 0.30]}],
+                'options': {'seed': 0}}
+PERIODS = (0.01, 0.003, 0.05, 0.2, 0.6, 1.0)
+SCALES = (0.5, 0.8, 1.0, 2.5)
+
+
+def _request(name):
+    if name == 'random':
+        return copy.deepcopy(RANDOM_SCENE)
+    with open(rpc_io.scenario_path(name), encoding='utf-8') as stream:
+        request = yaml.safe_load(stream)
+    request['options'].pop('algorithm', None)
+    return request
+
+
+def _grown(obstacles, by):
+    """Grow every extent of the obstacles by ``by`` (m), so that the planned motion enters them."""
+    out = []
+    for entry in copy.deepcopy(obstacles):
+        for key in ('radius', 'edge'):
+            if key in entry:
+                entry[key] += by
+        if 'height' in entry:
+            entry['height'] += 2 * by
+        out.append(entry)
+    return out
+
+
+def _cases(robot):
+    """(label, evaluator, intervals, collision model) of every scene variant."""
+    rng = np.random.default_rng(15)
+    tight = Limits(velocity_min=robot.limits.velocity_min,
+                   velocity_max=robot.limits.velocity_max,
+                   acceleration_max=robot.limits.acceleration_max,
+                   jerk_max=robot.limits.jerk_max, torque_max=robot.limits.torque_max * 0.6)
+    for name in SCENES + ['random']:
+        request = _request(name)
+        result = plan(request, robot)
+        assert result.ok, (name, result.message)
+        waypoints = np.asarray(result.trajectory['waypoints'])
+        h = np.diff(result.trajectory['waypoint_times'])
+        obstacles = request.get('obstacles', [])
+        variants = [(obstacles, robot.limits, 5)]
+        if obstacles:
+            variants.append((_grown(obstacles, 0.02), tight, 7))
+        else:
+            variants.append(([], tight, 7))
+        for entries, limits, degree in variants:
+            evaluator = TrajectoryEvaluator(robot, waypoints, degree=degree, limits=limits)
+            collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
+                                               enumerate(entries)]) if entries else None
+            for scale in SCALES:
+                skew = np.exp(rng.normal(0.0, 0.2, h.size)) if scale != 1.0 else 1.0
+                yield f'{name} x{scale} deg{degree}', evaluator, h * scale * skew, collision
+
+
+def _same_finding(new, old):
+    assert new.family == old.family
+    assert new.joint == old.joint
+    assert new.time == pytest.approx(old.time, abs=1e-9)
+    assert new.value == pytest.approx(old.value, rel=1e-9, abs=1e-12)
+    assert new.excess == pytest.approx(old.excess, rel=1e-9, abs=1e-12)
+
+
+def test_current_check_gives_the_reference_verdicts(robot):
+    verdicts = {True: 0, False: 0}
+    violated = set()
+    between = 0
+    for label, evaluator, h, collision in _cases(robot):
+        for period in PERIODS:
+            spline = evaluator.splines(h[None])
+            new = verify(evaluator, spline, period, collision)
+            old = reference_verify(evaluator, spline, period, collision)
+            what = f'{label} period {period}'
+            assert new.ok == old.ok, what
+            assert new.between_points_only() == old.between_points_only(), what
+            assert set(new.violations) == set(old.violations), what
+            for family, value in old.violations.items():
+                assert new.violations[family] == pytest.approx(value, rel=1e-12, abs=1e-14), \
+                    (what, family)
+                assert new.spline_violations[family] == pytest.approx(
+                    old.spline_violations[family], rel=1e-12, abs=1e-14), (what, family)
+                if value > TOLERANCE:
+                    _same_finding(new.findings[family], old.findings[family])
+                    violated.add(family)
+            for family, peaks in old.peaks.items():
+                np.testing.assert_allclose(new.peaks[family], peaks, rtol=1e-12, atol=0)
+            if collision is None:
+                assert new.min_clearance is None and old.min_clearance is None
+            else:
+                assert new.min_clearance == old.min_clearance, what
+            np.testing.assert_array_equal(new.points.positions, old.points.positions)
+            verdicts[old.ok] += 1
+            between += bool(old.between_points_only())
+    # The cases cover passing and failing checks, every family and controller-only failures.
+    assert verdicts[True] >= 30 and verdicts[False] >= 60, verdicts
+    assert violated >= {'joint_limits', 'velocity', 'acceleration', 'jerk', 'torque',
+                        'collision'}, violated
+    assert between >= 5, between
+
+
+def test_one_pass_ranges_are_the_per_order_ranges(robot, rng):
+    """derivative_ranges / joint_ranges equal polynomial_range per order, bit for bit."""
+    for deg in (3, 5, 7):
+        coeffs = rng.normal(size=(deg + 1, 20, 6, 5)) * 10.0 ** rng.uniform(-3, 3, (deg + 1,
+                                                                                   1, 1, 1))
+        length = rng.uniform(1e-3, 2.0, (20, 6, 1))
+        for m, got in zip(range(4), derivative_ranges(coeffs, length, range(4))):
+            want = polynomial_range(derivative_coefficients(coeffs, m), length)
+            for a, b in zip(got, want):
+                np.testing.assert_array_equal(a, b)
+    # The controller's quintics of a published T5 trajectory (smooth, tight Bernstein hulls:
+    # most segments skip the roots) and of random data.
+    evaluator = TrajectoryEvaluator(robot, np.asarray(_request('t5')['waypoints']['joint']))
+    points = published_points(robot, evaluator.splines(np.full((1, 6), 0.35)), 0.01)
+    quintics = [jtc_quintics(points), (rng.normal(size=(6, 150, 5)),
+                                       rng.uniform(1e-3, 0.02, 150))]
+    for coeffs, dt in quintics:
+        for m, (lo, hi, s_lo, s_hi, x_lo, x_hi) in zip(range(4), joint_ranges(coeffs, dt,
+                                                                              range(4))):
+            r_lo, r_hi, rx_lo, rx_hi = polynomial_range(derivative_coefficients(coeffs, m),
+                                                        dt[:, None])
+            joints = np.arange(coeffs.shape[2])
+            np.testing.assert_array_equal(lo, r_lo.min(axis=0))
+            np.testing.assert_array_equal(hi, r_hi.max(axis=0))
+            np.testing.assert_array_equal(s_lo, r_lo.argmin(axis=0))
+            np.testing.assert_array_equal(s_hi, r_hi.argmax(axis=0))
+            np.testing.assert_array_equal(x_lo, rx_lo[s_lo, joints])
+            np.testing.assert_array_equal(x_hi, rx_hi[s_hi, joints])
