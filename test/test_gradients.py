@@ -286,10 +286,14 @@ def test_pruned_clearance_is_exact(robot):
     # The compiled frames are the robot's (the bounds' input; brute below uses them too).
     for compiled, reference in zip(model._joint_frames(q), robot.joint_frames(q)):
         np.testing.assert_allclose(compiled, reference[:5], atol=1e-12)
-    _, centres, rots = model._pair_bounds(q)
-    brute = np.array([min(model._distance(link, k, rots[link, n], centres[link, n])
-                          for link in range(len(model.links))
-                          for k in range(len(entries))) for n in range(len(q))])
+    bounds, centres, rots = model._pair_bounds(q)
+    pairs = np.array([[model._distance(link, k, rots[link, n], centres[link, n])
+                       for link in range(len(model.links)) for k in range(len(entries))]
+                      for n in range(len(q))])
+    # Every pruning bound (golden-section capsule distances) is at or below its FCL pair.
+    assert np.all(bounds <= pairs)
+    assert np.mean(pairs - bounds < 0.02) > 0.5          # and tight enough to prune
+    brute = pairs.min(axis=1)
     assert np.any(brute < 0) and np.any(brute > 0)
     np.testing.assert_array_equal(model.clearance(q), brute)
     assert model.min_clearance(q) == brute.min()
