@@ -66,3 +66,39 @@ def basis_derivatives_kernel(knots, t, p, n_deriv, span_out, ders_out):
                 for j in range(p + 1):
                     ders_out[k, j, c, m] *= factor
                 factor *= p - k
+
+
+@numba.njit(cache=True, nogil=True)
+def taylor_evaluate_kernel(coeffs, starts, t, falling, out):
+    """
+    Evaluate per-span Taylor polynomials and their derivatives at times t.
+
+    ``coeffs`` (p + 1, n_cand, n_spans, n_j), ``starts`` (n_cand, n_spans), ``t`` (n_cand,
+    n_t) (inside the spline's time span), ``falling[k, m]`` = k! / (k - m)!; fills ``out``
+    (n_deriv + 1, n_cand, n_t, n_j) by Horner's rule on the span of each time (the last span
+    whose start is <= t), the operations of ``SplineBatch.evaluate``'s NumPy form in the same
+    order (so bit for bit the same numbers).
+    """
+    p = coeffs.shape[0] - 1
+    n_cand, n_spans = starts.shape
+    n_t = t.shape[1]
+    n_j = coeffs.shape[3]
+    for c in range(n_cand):
+        for i in range(n_t):
+            u = t[c, i]
+            count = 0
+            for s in range(n_spans):
+                if starts[c, s] <= u:
+                    count += 1
+            s = min(max(count - 1, 0), n_spans - 1)
+            x = u - starts[c, s]
+            for m in range(out.shape[0]):
+                for j in range(n_j):
+                    poly = coeffs[p, c, s, j] * falling[p, m]
+                    for k in range(p - 1, m - 1, -1):
+                        poly *= x
+                        if m:
+                            poly += coeffs[k, c, s, j] * falling[k, m]
+                        else:
+                            poly += coeffs[k, c, s, j]
+                    out[m, c, i, j] = poly

@@ -226,7 +226,7 @@ class MinimumVelocity(Constraint):
         dip = np.isfinite(t_c) & (np.sign(v_c) * curv > 0)    # local minimum of |v|
         # t1 < t* < t2: the speed reaches v_min somewhere before and somewhere after the dip.
         # The maximum of |v| on [0, t*] is at a critical point or at a span end, so compare
-        # with those points only: (n_cand, n_j, n_dips, n_points).
+        # with those points only: (n_cand, n_j, n_points).
         coeffs, starts = samples.spline.taylor_coefficients()
         v_knots = np.concatenate((coeffs[1], samples.spline.evaluate(
             samples.spline.times[:, -1:], 1)[1]), axis=1)             # (n_cand, n_spans+1, n_j)
@@ -237,9 +237,10 @@ class MinimumVelocity(Constraint):
         fast_pts = np.concatenate((np.abs(np.moveaxis(v_knots, 2, 1)), speed), axis=2) \
             >= self.v_min[None, :, None]
         fast_pts &= np.isfinite(t_pts)
-        before = np.any(fast_pts[:, :, None, :] & (t_pts[:, :, None, :] < t_c[..., None]), -1)
-        after = np.any(fast_pts[:, :, None, :] & (t_pts[:, :, None, :] > t_c[..., None]), -1)
-        inside = dip & before & after
+        # A fast point before the dip <=> the first fast point is before it (and after).
+        first = np.where(fast_pts, t_pts, np.inf).min(axis=2)[..., None]
+        last = np.where(fast_pts, t_pts, -np.inf).max(axis=2)[..., None]
+        inside = dip & (first < t_c) & (last > t_c)
         vmin = self.v_min[None, :, None]
         excess = np.where(inside, np.clip(np.minimum(vmin - speed, speed), 0, None) / vmin,
                           0.0)

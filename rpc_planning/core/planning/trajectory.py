@@ -14,10 +14,12 @@ last interval (Eq. 5.16-5.17) free the two extra degrees of freedom that the jer
 need; again n_wp + 6 control points (Eq. 5.20).
 """
 import dataclasses
+import functools
 
 import numpy as np
 
-from rpc_planning.core.planning._spline_kernel import basis_derivatives_kernel
+from rpc_planning.core.planning._spline_kernel import basis_derivatives_kernel, \
+    taylor_evaluate_kernel
 from rpc_planning.core.errors import InvalidInputError
 
 
@@ -87,6 +89,14 @@ def _falling(k, m):
     return out
 
 
+@functools.lru_cache(maxsize=None)
+def _falling_table(p, n_deriv):
+    """_falling(k, m) for k <= p, m <= n_deriv, shape (p + 1, n_deriv + 1) (read-only)."""
+    table = np.array([[_falling(k, m) for m in range(n_deriv + 1)] for k in range(p + 1)])
+    table.flags.writeable = False
+    return table
+
+
 @dataclasses.dataclass
 class SplineBatch:
     """
@@ -119,7 +129,8 @@ class SplineBatch:
 
         The spline is converted once to its piecewise-polynomial (Taylor) form on every knot
         span, q(t) = sum_k c_k (t - U_s)^k with c_k = q^(k)(U_s) / k!, from the basis
-        derivatives at the span starts only; the samples are then evaluated by Horner's rule.
+        derivatives at the span starts only; the samples are then evaluated by Horner's rule
+        (compiled, ``_spline_kernel.taylor_evaluate_kernel``).
 
         Parameters
         ----------
@@ -134,23 +145,10 @@ class SplineBatch:
             Position, velocity, acceleration, jerk (for n_deriv = 3).
 
         """
-        t = np.clip(t, self.times[:, :1], self.times[:, -1:])
-        p = self.degree
+        t = np.ascontiguousarray(np.clip(t, self.times[:, :1], self.times[:, -1:]), float)
         coeffs, starts = self.taylor_coefficients()          # (p+1, n_cand, n_spans, n_j)
-        n_spans = starts.shape[1]
-        span = np.sum(starts[:, None, :] <= t[:, :, None], axis=2) - 1
-        span = np.clip(span, 0, n_spans - 1)
-        rows = np.arange(t.shape[0])[:, None]
-        local = (t - starts[rows, span])[..., None]          # (n_cand, n_t, 1)
-        c = [coeffs[k][rows, span] for k in range(p + 1)]   # p+1 arrays (n_cand, n_t, n_j)
-        out = np.empty((n_deriv + 1,) + t.shape + (c[0].shape[-1],))
-        for m in range(n_deriv + 1):
-            # d^m/dt^m of sum_k c_k x^k = sum_{k>=m} c_k k!/(k-m)! x^(k-m)
-            poly = c[p] * _falling(p, m)
-            for k in range(p - 1, m - 1, -1):
-                poly *= local
-                poly += c[k] * _falling(k, m) if m else c[k]
-            out[m] = poly
+        out = np.empty((n_deriv + 1,) + t.shape + (coeffs.shape[-1],))
+        taylor_evaluate_kernel(coeffs, starts, t, _falling_table(self.degree, n_deriv), out)
         return out
 
     def taylor_coefficients(self):
