@@ -210,6 +210,13 @@ class CollisionModel:
                                           dtype=float).reshape(-1, 3)
         self._obstacle_halves = np.array([o.size / 2 for o in self.obstacles],
                                          dtype=float).reshape(-1, 3)
+        # Sphere link against ball obstacle: the exact distance of the centres less both radii.
+        self._ball_pairs = np.array([[LINK_GEOMETRY[i][0] == 'sphere' and o.kind == 'sphere'
+                                      for o in self.obstacles] for i, _, _ in self.links],
+                                    dtype=bool).reshape(len(self.links), -1)
+        self._ball_radii = np.array([[LINK_GEOMETRY[i][1][0] + o.size[0] / 2
+                                      for o in self.obstacles] for i, _, _ in self.links],
+                                    dtype=float).reshape(len(self.links), -1)
         self._obstacle_kinds = np.array([{'sphere': BALL, 'cylinder': CYLINDER}.get(o.kind, BOX)
                                          for o in self.obstacles], dtype=np.int64)
 
@@ -354,13 +361,12 @@ class CollisionModel:
         """FCL signed distance between link ``link`` (index into self.links) and obstacle k."""
         budget.check('the collision checks')   # the planning budget reaches every FCL call
         fcl = self._fcl
-        i, obj, _ = self.links[link]
-        obs = self.obstacles[k]
-        gap = centre - obs.position
-        if LINK_GEOMETRY[i][0] == 'sphere' and obs.kind == 'sphere':
+        obj = self.links[link][1]
+        gap = centre - self._obstacle_centres[k]
+        if self._ball_pairs[link, k]:
             # Exact, and FCL's signed distance hangs for concentric shapes.
-            return float(np.linalg.norm(gap) - LINK_GEOMETRY[i][1][0] - obs.size[0] / 2)
-        if np.dot(gap, gap) < 1e-14:   # FCL hangs on coincident centres
+            return float(math.sqrt(gap.dot(gap)) - self._ball_radii[link, k])
+        if gap.dot(gap) < 1e-14:   # FCL hangs on coincident centres
             centre = centre + np.array([1e-7, 0.0, 0.0])
         obj.setTransform(fcl.Transform(rot, centre))
         return float(fcl.distance(obj, self.obstacle_objects[k], self._request,
