@@ -308,7 +308,7 @@ class _Region:
 class _TrueGeometry:
     """The check's 'FCL': 4 mm stricter than the optimiser's region."""
 
-    def clearance(self, q, band=None):   # exact everywhere (band is a speed hint)
+    def clearance(self, q, band=None, groups=None):   # exact everywhere (speed hints)
         return np.asarray(q)[..., 2] - 0.014
 
 

@@ -308,6 +308,10 @@ def test_pruned_clearance_is_exact(robot):
         assert np.all(banded[~near] <= brute[~near])
         assert np.all(banded[~near] >= brute.min() + band)
         assert np.argmin(banded) == np.argmin(brute)
+        # Batches with their own minima in one call: the same as one call per batch.
+        grouped = model.clearance(q, band=band, groups=(120, 0, 180))
+        np.testing.assert_array_equal(grouped, np.concatenate((
+            model.clearance(q[:120], band=band), model.clearance(q[120:], band=band))))
 
 
 def test_warm_up_runs_every_stage(robot):

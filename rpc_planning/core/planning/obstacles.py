@@ -220,7 +220,7 @@ class CollisionModel:
         self._obstacle_kinds = np.array([{'sphere': BALL, 'cylinder': CYLINDER}.get(o.kind, BOX)
                                          for o in self.obstacles], dtype=np.int64)
 
-    def clearance(self, q, band=None):
+    def clearance(self, q, band=None, groups=None):
         """
         Signed distance between the robot and the nearest obstacle.
 
@@ -240,6 +240,9 @@ class CollisionModel:
             ``band`` of it stay exact (what the final check needs: its minimum, and the local
             minima near it to refine), for a few FCL calls instead of one per sample.
             None: every sample exact.
+        groups : sequence of int, optional
+            With ``band``: the flattened samples are consecutive batches of these sizes, each
+            with its own minimum (the same as one call per batch, with one bound pass).
 
         Returns
         -------
@@ -255,9 +258,16 @@ class CollisionModel:
             return out.reshape(q.shape[:-1])
         bounds, centres, rots = self._pair_bounds(flat)
         rows = range(flat.shape[0])
+        known = {}          # (sample, pair) -> FCL distance already computed
         if band is not None:
             out = bounds.min(axis=1)
-            level = self._batch_minimum(bounds, centres, rots) + float(band)
+            level = np.empty(flat.shape[0])
+            edges = np.cumsum([0] + list(groups if groups is not None else [flat.shape[0]]))
+            for a, b in zip(edges[:-1], edges[1:]):
+                if b > a:
+                    level[a:b] = self._batch_minimum(bounds[a:b], centres[:, a:b],
+                                                     rots[:, a:b], known=known,
+                                                     offset=a) + float(band)
             rows = np.flatnonzero(out < level)
         n_obs = len(self.obstacles)
         for count, n in enumerate(rows):
@@ -267,8 +277,11 @@ class CollisionModel:
             for pair in np.argsort(bounds[n]):
                 if bounds[n, pair] >= best:
                     break
-                link, k = divmod(int(pair), n_obs)
-                best = min(best, self._distance(link, k, rots[link, n], centres[link, n]))
+                distance = known.get((int(n), int(pair)))
+                if distance is None:
+                    link, k = divmod(int(pair), n_obs)
+                    distance = self._distance(link, k, rots[link, n], centres[link, n])
+                best = min(best, distance)
             out[n] = best
         return out.reshape(q.shape[:-1])
 
@@ -289,8 +302,13 @@ class CollisionModel:
             return np.inf
         return self._batch_minimum(*self._pair_bounds(flat), threshold=threshold)
 
-    def _batch_minimum(self, bounds, centres, rots, threshold=None):
-        """Return the pruned batch minimum of :meth:`min_clearance` from :meth:`_pair_bounds`."""
+    def _batch_minimum(self, bounds, centres, rots, threshold=None, known=None, offset=0):
+        """
+        Return the pruned batch minimum of :meth:`min_clearance` from :meth:`_pair_bounds`.
+
+        ``known``: a dict that receives every FCL distance computed, keyed (offset + sample,
+        pair).
+        """
         n_obs = len(self.obstacles)
         best = np.inf if threshold is None else float(threshold)
         order = np.argsort(bounds, axis=None)
@@ -300,7 +318,10 @@ class CollisionModel:
                 break
             n, pair = divmod(int(index), bounds.shape[1])
             link, k = divmod(pair, n_obs)
-            best = min(best, self._distance(link, k, rots[link, n], centres[link, n]))
+            distance = self._distance(link, k, rots[link, n], centres[link, n])
+            if known is not None:
+                known[(offset + n, pair)] = distance
+            best = min(best, distance)
             if threshold is not None and best < threshold:
                 break
         return float(best)

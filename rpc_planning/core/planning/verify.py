@@ -247,9 +247,14 @@ def _refine_times(t_grid, active, n=REFINE):
 
 
 def _local_peaks(values, level):
-    """Mark the samples that are local maxima of ``values`` (n,) at or above ``level``."""
-    left = np.r_[-np.inf, values[:-1]]
-    right = np.r_[values[1:], -np.inf]
+    """
+    Mark the samples that are local maxima of ``values`` at or above ``level``.
+
+    ``values`` (n,) or (n, k) (then per column along axis 0, ``level`` (k,)).
+    """
+    edge = np.full((1,) + values.shape[1:], -np.inf)
+    left = np.concatenate((edge, values[:-1]))
+    right = np.concatenate((values[1:], edge))
     return (values >= left) & (values >= right) & (values >= level)
 
 
@@ -294,9 +299,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         check = (*ev, robot.inverse_dynamics(ev[0], ev[1], ev[2]))
     n_check = t_check.size
     ratio = np.abs(check[4]) / lim.torque_max
-    active = np.zeros(n_check, bool)
-    for j in range(ratio.shape[1]):
-        active |= _local_peaks(ratio[:, j], ACTIVE_TORQUE * ratio[:, j].max())
+    active = _local_peaks(ratio, ACTIVE_TORQUE * ratio.max(axis=0)).any(axis=1)
     probe = TrajectorySamples(spline, t[None], None, None)
     probe._extrema = spline_extrema(spline)           # every order in one compiled pass
     acc = probe.extrema(2)
@@ -316,10 +319,30 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     tau = np.concatenate((check[4], robot.inverse_dynamics(q[n_check:], qd[n_check:],
                                                            qdd[n_check:])))
     gravity = gravity_torques(robot, q)
-    clear_all = None
+    # The controller's quintics (part 2), and the segments whose interior points are checked
+    # for torque and clearance: next to an active point; every segment, at <= CHECK_PERIOD,
+    # when the points are sparser than that.
+    coeffs, dt = jtc_quintics(points)
+    if n_check == t.size:
+        seg = np.flatnonzero(active[:-1] | active[1:])
+        seg_c = None if collision is None else np.flatnonzero(near[:-1] | near[1:])
+        n_sub = 4
+    else:
+        seg = seg_c = np.arange(dt.size)
+        n_sub = max(4, int(np.ceil(dt.max() / CHECK_PERIOD)))
+    x = np.linspace(0.0, 1.0, n_sub + 2)[1:-1][None, :] * dt[:, None]
+    clear_all = c_j = None
     if collision is not None:
+        # The clearance refinement of the spline and the quintics' interior points: each
+        # exact at its own minimum (band 0), one bound pass for both.
+        q_near = q[n_check + extra.size:]
+        q_c = jtc_evaluate(coeffs[:, seg_c], dt[seg_c], t[seg_c], x[seg_c], 0) \
+            if seg_c.size else np.empty((0, n_sub, q.shape[1]))
+        both = collision.clearance(np.concatenate((q_near, q_c.reshape(-1, q.shape[1]))),
+                                   band=0.0, groups=(len(q_near), q_c.size // q.shape[1]))
+        c_j = both[len(q_near):].reshape(q_c.shape[:-1])
         clear_all = np.concatenate((clearance, np.full(extra.size, np.inf),
-                                    collision.clearance(q[n_check + extra.size:], band=0.0)))[None]
+                                    both[:len(q_near)]))[None]
     samples = TrajectorySamples(spline, t_all, states, tau[None], gravity=gravity[None],
                                 clearance=clear_all)
     samples._extrema = probe._extrema
@@ -329,7 +352,6 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         spline_ev['collision'] = 0.0
 
     # --- 2. what the controller interpolates between the points -------------------------
-    coeffs, dt = jtc_quintics(points)
     peaks_jtc = {}
     jtc_ev = {}
     lower, upper = robot.joint_limits
@@ -351,16 +373,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
             findings.worse_between_points(
                 name, excess=jtc_ev[name], joint=j, time=float(t[k] + xk),
                 value=float(peak[j]), family=f'{name} (controller interpolation)')
-    # Torque and clearance of the quintic at interior points of the segments next to an active
-    # point; every segment, at <= CHECK_PERIOD, when the points are sparser than that.
-    if n_check == t.size:
-        seg = np.flatnonzero(active[:-1] | active[1:])
-        seg_c = None if collision is None else np.flatnonzero(near[:-1] | near[1:])
-        n_sub = 4
-    else:
-        seg = seg_c = np.arange(dt.size)
-        n_sub = max(4, int(np.ceil(dt.max() / CHECK_PERIOD)))
-    x = np.linspace(0.0, 1.0, n_sub + 2)[1:-1][None, :] * dt[:, None]
+    # Torque and clearance of the quintic at interior points of the segments (seg, seg_c).
     if seg.size:
         qs = [jtc_evaluate(coeffs[:, seg], dt[seg], t[seg], x[seg], m) for m in range(3)]
         tau_j = robot.inverse_dynamics(qs[0], qs[1], qs[2])
@@ -377,8 +390,6 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     if collision is not None:
         min_clearance = float(np.min(clear_all))
         if seg_c.size:
-            q_c = jtc_evaluate(coeffs[:, seg_c], dt[seg_c], t[seg_c], x[seg_c], 0)
-            c_j = collision.clearance(q_c, band=0.0)
             jtc_ev['collision'] = float(-c_j.min())
             if -c_j.min() > spline_ev['collision']:
                 s, i = np.unravel_index(np.argmin(c_j), c_j.shape)
