@@ -245,6 +245,25 @@ def critical_kernel(scaled, band, u_out, value_out, curv_out):
 
 
 @numba.njit(cache=True, nogil=True)
+def _scratch(deg):
+    """Work arrays of :func:`column_range` for polynomials up to degree ``deg``."""
+    return (np.empty(deg + 1), np.empty(deg + 1), np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1)),
+            np.zeros((MAX_DEGREE + 1, MAX_DEGREE)), np.zeros(MAX_DEGREE + 1, np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _falling(n, m):
+    """(k + m)! / k! for k = 0..n: the factors of the m-th derivative's coefficients."""
+    out = np.empty(n + 1)
+    for k in range(n + 1):
+        f = 1.0
+        for r in range(m):
+            f *= k + m - r
+        out[k] = f
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def derivative_range_kernel(coeffs, length, powers, orders, lo, hi, x_lo, x_hi):
     """
     Exact min/max on [0, length] of derivatives ``orders`` of each column of ``coeffs``.
@@ -257,21 +276,12 @@ def derivative_range_kernel(coeffs, length, powers, orders, lo, hi, x_lo, x_hi):
     order instead of one NumPy round trip per order (the final check, issue 15).
     """
     deg = coeffs.shape[0] - 1
-    c = np.empty(deg + 1)
-    d = np.empty(deg + 1)
-    chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
-    roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
-    counts = np.zeros(MAX_DEGREE + 1, np.int64)
+    c, d, chain, roots, counts = _scratch(deg)
     for i in range(orders.shape[0]):
         m = orders[i]
         n = deg - m
         binom = pascal(n)
-        falling = np.empty(n + 1)
-        for k in range(n + 1):
-            f = 1.0
-            for r in range(m):
-                f *= k + m - r
-            falling[k] = f
+        falling = _falling(n, m)
         for col in range(coeffs.shape[1]):
             L = length[col]
             for k in range(n + 1):
@@ -295,21 +305,12 @@ def joint_range_kernel(coeffs, length, powers, orders, lo, hi, seg_lo, seg_hi, x
     """
     deg = coeffs.shape[0] - 1
     n_seg, n_j = coeffs.shape[1], coeffs.shape[2]
-    c = np.empty(deg + 1)
-    d = np.empty(deg + 1)
-    chain = np.zeros((MAX_DEGREE + 1, MAX_DEGREE + 1))
-    roots = np.zeros((MAX_DEGREE + 1, MAX_DEGREE))
-    counts = np.zeros(MAX_DEGREE + 1, np.int64)
+    c, d, chain, roots, counts = _scratch(deg)
     for i in range(orders.shape[0]):
         m = orders[i]
         n = deg - m
         binom = pascal(n)
-        falling = np.empty(n + 1)
-        for k in range(n + 1):
-            f = 1.0
-            for r in range(m):
-                f *= k + m - r
-            falling[k] = f
+        falling = _falling(n, m)
         for j in range(n_j):
             g_lo, g_hi = np.inf, -np.inf
             s_lo = s_hi = 0
