@@ -36,11 +36,6 @@ MAXITER = 60
 #: SLSQP's relative objective tolerance from a warm start: 1e-6 of the objective, far
 #: inside the 1 % objective bound of issue 15, and a few iterations instead of tens.
 WARM_FTOL = 1e-6
-#: SLSQP iterations of a replan from the executing plan's times (``pipeline._optimise``).
-#: It starts next to its optimum: on the 21 replans of bench_online's first scenes (splice at
-#: 30 %, obstacles moved 1 cm) the unlimited run took 3-8 iterations, and 3 changed the
-#: objective by <= 0.4 % (median 0) for about half the SLSQP time (issue 15).
-REPLAN_MAXITER = 3
 #: Relative objective agreement of two feasible multi-start ends taken as the optimum.
 AGREE = 1e-6
 STARTS = 3
@@ -329,9 +324,8 @@ def minimize(problem, bounds, rng, settings):
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
             raise Cancelled()
-        x, f, v, nit, f0, v0 = _slsqp(
-            derivatives, x0, int(settings.warm_maxiter or maxiter) if warm is not None
-            else maxiter, WARM_FTOL if warm is not None else 1e-10)
+        x, f, v, nit, f0, v0 = _slsqp(derivatives, x0, maxiter,
+                                      WARM_FTOL if warm is not None else 1e-10)
         iterations += nit
         # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
         confirmed = (warm is None and best is not None and best[2] <= 0 and v <= 0

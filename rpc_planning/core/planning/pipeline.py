@@ -313,7 +313,6 @@ def _optimise(context, inflate):
         if context.warm_start is not None:
             h_warm = warm.initial_intervals(context.warm_start, context.waypoints)
             extra['warm_start'] = problem.to_unit(np.clip(h_warm, bounds[0], bounds[1]))
-            extra['warm_maxiter'] = gradients.REPLAN_MAXITER
     else:
         # Seed every method with the best feasible point of the uniform time-scaling ray
         # between the lateral bounds (24 evaluations): the metaheuristics keep it as one

@@ -43,16 +43,13 @@ class GradientSettings(Settings):
 
     ``warm_start`` (n_var,), unit coordinates, replaces the multi-start by one run from that
     point (replans); ``starts`` is the number of cold starts (with a warm start: those after
-    it, default 1), ``maxiter`` SLSQP's limit per start; ``warm_maxiter`` the limit of the run
-    from the warm start (None: ``maxiter``; a replan's, ``gradients.REPLAN_MAXITER``);
-    ``search_if_warm_fails`` runs the seeded PSO also when the warm start ends infeasible (the
-    repairs' re-optimisation).
+    it, default 1), ``maxiter`` SLSQP's limit per start; ``search_if_warm_fails`` runs the
+    seeded PSO also when the warm start ends infeasible (the repairs' re-optimisation).
     """
 
     warm_start: Optional[np.ndarray] = None
     starts: Optional[int] = None     # None: gradients.STARTS (3)
     maxiter: Optional[int] = None    # None: gradients.MAXITER (60)
-    warm_maxiter: Optional[int] = None
     search_if_warm_fails: bool = False
 
 
