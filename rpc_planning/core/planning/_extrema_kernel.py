@@ -299,9 +299,10 @@ def joint_range_kernel(coeffs, length, powers, orders, lo, hi, seg_lo, seg_hi, x
     ``coeffs`` (deg + 1, n_seg, n_j) ascending in the local x of each segment, ``length`` and
     ``powers`` as in :func:`derivative_range_kernel` per segment ((n_seg,), (deg + 1, n_seg));
     writes (len(orders), n_j) arrays: the range over all segments, the segment and local x
-    where it is reached (first segment on ties). A segment whose Bernstein hull lies inside
-    the range already reached cannot widen it and skips the root finding, so the range stays
-    exact (the per-segment ranges of :func:`derivative_range_kernel`, reduced).
+    where it is reached (first segment on ties). A segment that provably stays inside the range
+    already reached (p(0) +- sum |c_k|, else its Bernstein hull) cannot widen it and skips the
+    root finding, so the range stays exact (the per-segment ranges of
+    :func:`derivative_range_kernel`, reduced).
     """
     deg = coeffs.shape[0] - 1
     n_seg, n_j = coeffs.shape[1], coeffs.shape[2]
@@ -319,6 +320,12 @@ def joint_range_kernel(coeffs, length, powers, orders, lo, hi, seg_lo, seg_hi, x
                 for k in range(n + 1):
                     c[k] = coeffs[k + m, s, j] * falling[k] * powers[k, s]
                 if s > 0 and n >= 2:
+                    # |p(u) - p(0)| <= sum |c_k| on [0, 1] (cheap), then the Bernstein hull.
+                    spread = 0.0
+                    for k in range(1, n + 1):
+                        spread += abs(c[k])
+                    if c[0] - spread >= g_lo and c[0] + spread <= g_hi:
+                        continue
                     b_lo, b_hi = _hull(c, n, binom)
                     if b_lo >= g_lo and b_hi <= g_hi:
                         continue
