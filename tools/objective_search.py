@@ -11,7 +11,8 @@ from scipy.integrate import simpson
 from scipy.optimize import brentq, least_squares, minimize
 
 from rpc_planning.core.planning.constraints import stribeck_violation
-from rpc_planning.core.planning.thesis_code import force_thesis_code, thesis_code_torques
+from rpc_planning.core.planning.thesis_code import force_thesis_code, \
+    force_thesis_code_intervals, thesis_code_torques
 from rpc_planning.core.planning.trajectory import interpolate
 from thesis_analysis import symmetric
 
@@ -50,12 +51,15 @@ def objective_interpretations(robot, t, q, qd, qdd):
     ]
 
 
-def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_code'):
+def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_code',
+                  v_min=None):
     """
     Minimise an objective over the symmetric interval shape at the duration of h_ref.
 
-    ``objective``: 'force_thesis_code' or 'force_inertial' (Eq. 5.45 without gravity).
-    Returns the optimal intervals (n_int,). SLSQP from the reference shape and from uniform.
+    ``objective``: 'force_thesis_code', 'force_thesis_code_intervals' or 'force_inertial'
+    (Eq. 5.45 without gravity). Returns the optimal intervals (n_int,). SLSQP from the
+    reference shape and from uniform; with ``v_min`` also subject to Eq. 5.55 (our reading,
+    2001 samples, 0.2 % margin).
     """
     n_int = len(h_ref)
     n_free = (n_int + 1) // 2
@@ -63,16 +67,25 @@ def optimal_shape(robot, way, h_ref, degree=5, n=401, objective='force_thesis_co
 
     def cost(x):
         h = symmetric(x, n_int)
-        t, states = interpolate(way, h[None], degree).sample(n)
+        spline = interpolate(way, h[None], degree)
+        if objective == 'force_thesis_code_intervals':
+            return float(force_thesis_code_intervals(robot, spline)[0])
+        t, states = spline.sample(n)
         if objective == 'force_inertial':
             tau = robot.inverse_dynamics(states[0], states[1], states[2], gravity=False)
             return float(simpson(np.sum(robot.actuator_forces(tau) ** 2, -1), x=t, axis=1)[0])
         return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
 
-    cons = {'type': 'eq', 'fun': lambda x: np.sum(symmetric(x, n_int)) - total}
+    cons = [{'type': 'eq', 'fun': lambda x: np.sum(symmetric(x, n_int)) - total}]
+    if v_min is not None:
+        def stribeck_margin(x):
+            t, states = interpolate(way, symmetric(x, n_int)[None], degree).sample(2001)
+            return -stribeck_violation(states[1], 1.002 * v_min)
+
+        cons.append({'type': 'ineq', 'fun': stribeck_margin})
     best = None
     for x0 in (h_ref[:n_free], np.full(n_free, total / n_int)):
-        sol = minimize(cost, x0, method='SLSQP', constraints=[cons],
+        sol = minimize(cost, x0, method='SLSQP', constraints=cons,
                        bounds=[(0.05, total)] * n_free, options={'ftol': 1e-10, 'maxiter': 300})
         if best is None or sol.fun < best.fun:
             best = sol
@@ -187,12 +200,17 @@ def symmetric_batch(half):
     return np.concatenate((half, half[:, ::-1]), axis=1)
 
 
-def _objective(robot, way, h, n):
-    t, states = interpolate(way, np.asarray(h)[None], 5).sample(n)
+def _objective(robot, way, h, n, name='force_thesis_code'):
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    if name == 'force_thesis_code_intervals':
+        return float(force_thesis_code_intervals(robot, spline)[0])
+    t, states = spline.sample(n)
     return float(force_thesis_code(robot, t, states[0], states[1], states[2])[0])
 
 
-def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
+def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None,
+                    stribeck_samples=None, extremes=('min', 'max'),
+                    objective='force_thesis_code'):
     """
     Lowest and highest ``force_thesis_code`` over the intervals that reproduce the peaks.
 
@@ -200,6 +218,10 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
     within ``tol`` of ``target`` (3, 5) (and, with ``v_min``, Eq. 5.55 in our reading), SLSQP
     from each of ``starts`` (free halves, (k, 6)); the optimiser samples 2001 points, the
     result is re-measured at 4001 and kept only when it meets the peak tolerance there.
+    A zero entry of ``v_min`` exempts that joint from Eq. 5.55. With ``stribeck_samples``
+    Eq. 5.55 is read off that many uniform samples only (both ends included), as a code that
+    checks its constraints at a coarse time grid would (``stribeck_at_samples``).
+    ``objective``: 'force_thesis_code' or 'force_thesis_code_intervals'.
 
     Returns
     -------
@@ -217,30 +239,71 @@ def objective_range(robot, way, target, duration, starts, tol=0.01, v_min=None):
 
     constraints = [{'type': 'eq', 'fun': lambda x: full(x).sum() - duration},
                    {'type': 'ineq', 'fun': peaks_margin}]
-    if v_min is not None:
-        def stribeck_margin(x):
-            t, states = interpolate(way, full(x)[None], 5).sample(2001)
-            return -stribeck_violation(states[1], 1.002 * v_min)
 
-        constraints.append({'type': 'ineq', 'fun': stribeck_margin})
+    def stribeck(h, n, scale=1.0):
+        if stribeck_samples is not None:
+            return stribeck_at_samples(way, h, scale * v_min, stribeck_samples)
+        t, states = interpolate(way, h[None], 5).sample(n)
+        return float(stribeck_violation(states[1], scale * v_min)[0])
+
+    if v_min is not None:
+        constraints.append({'type': 'ineq',
+                            'fun': lambda x: -stribeck(full(x), 2001, 1.002)})
     out = {}
     for key, sign in (('min', 1.0), ('max', -1.0)):
+        if key not in extremes:
+            continue
         best = None
         for x0 in starts:
-            sol = minimize(lambda x: sign * _objective(robot, way, full(x), 1001) / 6.67e4,
+            sol = minimize(lambda x: sign * _objective(robot, way, full(x), 1001,
+                                                       objective) / 6.67e4,
                            np.asarray(x0, float), method='SLSQP', constraints=constraints,
                            bounds=[(0.1, 5.0)] * 6, options={'maxiter': 200, 'ftol': 1e-10})
             h = full(sol.x)
             t, states = interpolate(way, h[None], 5).sample(4001)
             worst = float(np.abs(np.abs(states[1:4, 0]).max(axis=1) / target - 1).max())
-            feasible = v_min is None or stribeck_violation(states[1], v_min)[0] <= 0
+            feasible = v_min is None or stribeck(h, 4001) <= 0
             if worst > tol or not feasible:
                 continue
-            value = _objective(robot, way, h, 4001)
+            value = _objective(robot, way, h, 4001, objective)
             if best is None or sign * value < sign * best[0]:
                 best = (value, h, worst)
         out[key] = best
     return out
+
+
+def knot_span_average(robot, way, h):
+    """
+    Average the mean squared force over the knot spans instead of the intervals.
+
+    The degree-5 virtual knots (Eq. 5.16, 5.17) split the first and the last interval at
+    their midpoints: 14 spans for 12 intervals.
+    """
+    nodes, weights = np.polynomial.legendre.leggauss(16)
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    times = np.r_[0.0, np.cumsum(h)]
+    edges = np.r_[times[0], 0.5 * (times[0] + times[1]), times[1:-1],
+                  0.5 * (times[-2] + times[-1]), times[-1]]
+    means = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        q, qd, qdd = spline.evaluate((a + 0.5 * (b - a) * (nodes + 1.0))[None], 2)[:, 0]
+        force = robot.actuator_forces(thesis_code_torques(robot, q, qd, qdd))
+        means.append(0.5 * np.sum(force ** 2, -1) @ weights)
+    return float(np.mean(means))
+
+
+def stribeck_at_samples(way, h, v_min, n):
+    """
+    Eq. 5.55 (our reading) on ``n`` uniform samples of the spline only (both ends).
+
+    ``n = 'knots'``: at the waypoint times only (the knots of Eq. 5.14).
+    """
+    spline = interpolate(way, np.asarray(h)[None], 5)
+    if n == 'knots':
+        velocity = spline.evaluate(np.r_[0.0, np.cumsum(h)][None], 1)[1]
+    else:
+        velocity = spline.sample(n)[1][1]
+    return float(stribeck_violation(velocity, v_min)[0])
 
 
 def own_joint_torques(q_dot, q_ddot, inertia=None, viscous=None):

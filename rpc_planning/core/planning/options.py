@@ -9,6 +9,7 @@ declares its parameters from :func:`option_specs` (``rpc_planning/ros/parameters
 agree with it.
 """
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -78,7 +79,14 @@ def option(default, description, kind, citation='', **limits):
 
 def option_specs(cls) -> List[OptionSpec]:
     """List the :class:`OptionSpec` of every field of an options dataclass, in field order."""
-    return [OptionSpec(name=f.name, **f.metadata['spec']) for f in dataclasses.fields(cls)]
+    return list(_specs_of(cls))
+
+
+@functools.lru_cache(maxsize=None)
+def _specs_of(cls):
+    # The specs are fixed with the class (frozen dataclasses): built once per class, not per
+    # request (from_dict runs on every plan).
+    return tuple(OptionSpec(name=f.name, **f.metadata['spec']) for f in dataclasses.fields(cls))
 
 
 def check_value(spec: OptionSpec, value: Any) -> Optional[str]:
@@ -130,8 +138,10 @@ class PlanOptions:
                                   '`degree`) or t7m (Missiaggia/Simon C3 septic spline, '
                                   'degree 7; core/planning/t7m.py)', str,
                                   'sections 5.2, 6.3.2', choices=TRAJECTORY_TYPES, node=False)
-    objective: str = option('force', 'force, force_inertial, time, time_jerk or '
-                            'force_thesis_code (Table 6.19 reconstruction)', str,
+    objective: str = option('force', 'force, force_inertial, time, time_jerk, '
+                            'force_thesis_code (Table 6.19 reconstruction, time average) or '
+                            'force_thesis_code_intervals (the same averaged per interval: '
+                            'Table 6.19 within 1 %)', str,
                             'Eq. 5.45 with Eq. 5.50', choices=OBJECTIVES)
     seed: int = option(0, 'random seed (same seed, same plan)', int, minimum=0,
                        maximum=2 ** 31 - 1)
