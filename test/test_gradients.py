@@ -323,6 +323,7 @@ from numba.core.registry import CPUDispatcher
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.warm import warm_start_from
+from rpc_planning.core.planning.warmup import warm_up
 import gc
 
 def signatures():
