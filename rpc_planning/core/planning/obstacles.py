@@ -210,10 +210,17 @@ class CollisionModel:
                                           dtype=float).reshape(-1, 3)
         self._obstacle_halves = np.array([o.size / 2 for o in self.obstacles],
                                          dtype=float).reshape(-1, 3)
+        # Sphere link against ball obstacle: the exact distance of the centres less both radii.
+        self._ball_pairs = np.array([[LINK_GEOMETRY[i][0] == 'sphere' and o.kind == 'sphere'
+                                      for o in self.obstacles] for i, _, _ in self.links],
+                                    dtype=bool).reshape(len(self.links), -1)
+        self._ball_radii = np.array([[LINK_GEOMETRY[i][1][0] + o.size[0] / 2
+                                      for o in self.obstacles] for i, _, _ in self.links],
+                                    dtype=float).reshape(len(self.links), -1)
         self._obstacle_kinds = np.array([{'sphere': BALL, 'cylinder': CYLINDER}.get(o.kind, BOX)
                                          for o in self.obstacles], dtype=np.int64)
 
-    def clearance(self, q, band=None):
+    def clearance(self, q, band=None, groups=None):
         """
         Signed distance between the robot and the nearest obstacle.
 
@@ -233,6 +240,9 @@ class CollisionModel:
             ``band`` of it stay exact (what the final check needs: its minimum, and the local
             minima near it to refine), for a few FCL calls instead of one per sample.
             None: every sample exact.
+        groups : sequence of int, optional
+            With ``band``: the flattened samples are consecutive batches of these sizes, each
+            with its own minimum (the same as one call per batch, with one bound pass).
 
         Returns
         -------
@@ -248,9 +258,16 @@ class CollisionModel:
             return out.reshape(q.shape[:-1])
         bounds, centres, rots = self._pair_bounds(flat)
         rows = range(flat.shape[0])
+        known = {}          # (sample, pair) -> FCL distance already computed
         if band is not None:
             out = bounds.min(axis=1)
-            level = self._batch_minimum(bounds, centres, rots) + float(band)
+            level = np.empty(flat.shape[0])
+            edges = np.cumsum([0] + list(groups if groups is not None else [flat.shape[0]]))
+            for a, b in zip(edges[:-1], edges[1:]):
+                if b > a:
+                    level[a:b] = self._batch_minimum(bounds[a:b], centres[:, a:b],
+                                                     rots[:, a:b], known=known,
+                                                     offset=a) + float(band)
             rows = np.flatnonzero(out < level)
         n_obs = len(self.obstacles)
         for count, n in enumerate(rows):
@@ -260,8 +277,11 @@ class CollisionModel:
             for pair in np.argsort(bounds[n]):
                 if bounds[n, pair] >= best:
                     break
-                link, k = divmod(int(pair), n_obs)
-                best = min(best, self._distance(link, k, rots[link, n], centres[link, n]))
+                distance = known.get((int(n), int(pair)))
+                if distance is None:
+                    link, k = divmod(int(pair), n_obs)
+                    distance = self._distance(link, k, rots[link, n], centres[link, n])
+                best = min(best, distance)
             out[n] = best
         return out.reshape(q.shape[:-1])
 
@@ -282,8 +302,13 @@ class CollisionModel:
             return np.inf
         return self._batch_minimum(*self._pair_bounds(flat), threshold=threshold)
 
-    def _batch_minimum(self, bounds, centres, rots, threshold=None):
-        """Return the pruned batch minimum of :meth:`min_clearance` from :meth:`_pair_bounds`."""
+    def _batch_minimum(self, bounds, centres, rots, threshold=None, known=None, offset=0):
+        """
+        Return the pruned batch minimum of :meth:`min_clearance` from :meth:`_pair_bounds`.
+
+        ``known``: a dict that receives every FCL distance computed, keyed (offset + sample,
+        pair).
+        """
         n_obs = len(self.obstacles)
         best = np.inf if threshold is None else float(threshold)
         order = np.argsort(bounds, axis=None)
@@ -293,7 +318,10 @@ class CollisionModel:
                 break
             n, pair = divmod(int(index), bounds.shape[1])
             link, k = divmod(pair, n_obs)
-            best = min(best, self._distance(link, k, rots[link, n], centres[link, n]))
+            distance = self._distance(link, k, rots[link, n], centres[link, n])
+            if known is not None:
+                known[(offset + n, pair)] = distance
+            best = min(best, distance)
             if threshold is not None and best < threshold:
                 break
         return float(best)
@@ -354,13 +382,12 @@ class CollisionModel:
         """FCL signed distance between link ``link`` (index into self.links) and obstacle k."""
         budget.check('the collision checks')   # the planning budget reaches every FCL call
         fcl = self._fcl
-        i, obj, _ = self.links[link]
-        obs = self.obstacles[k]
-        gap = centre - obs.position
-        if LINK_GEOMETRY[i][0] == 'sphere' and obs.kind == 'sphere':
+        obj = self.links[link][1]
+        gap = centre - self._obstacle_centres[k]
+        if self._ball_pairs[link, k]:
             # Exact, and FCL's signed distance hangs for concentric shapes.
-            return float(np.linalg.norm(gap) - LINK_GEOMETRY[i][1][0] - obs.size[0] / 2)
-        if np.dot(gap, gap) < 1e-14:   # FCL hangs on coincident centres
+            return float(math.sqrt(gap.dot(gap)) - self._ball_radii[link, k])
+        if gap.dot(gap) < 1e-14:   # FCL hangs on coincident centres
             centre = centre + np.array([1e-7, 0.0, 0.0])
         obj.setTransform(fcl.Transform(rot, centre))
         return float(fcl.distance(obj, self.obstacle_objects[k], self._request,
