@@ -138,9 +138,13 @@ def test_replan_on_obstacle_change(harness, robot):
     """
     scenario = load_scenario('case2_cube')
     publish_scene(harness, scenario, harness.nodes[0])   # waits until the node has the scene
+    n_before = len(harness.reports)
     response = harness.call(harness.plan_client)
     assert response.success
-    first = [r for r in harness.reports if r['status'] == 'OK'][-1]
+    # The report travels on its own topic and may arrive after the service's answer: wait
+    # for this plan's (an earlier test's OK report was once taken for it under load).
+    assert wait_for(lambda: any(r['status'] == 'OK' for r in harness.reports[n_before:]), 30)
+    first = [r for r in harness.reports[n_before:] if r['status'] == 'OK'][-1]
     count, n_reports = len(harness.trajectories), len(harness.reports)
     # In the arm's way on the old trajectory (clearance -0.034 m at 0.95 s), not the goal.
     new_obstacle = {'type': 'sphere', 'radius': 0.02, 'position': [0.085, 0.259, 0.433]}
