@@ -2,44 +2,34 @@
 A/B of the whole path-only ``plan()`` call between two checkouts, scene by scene (issue 12).
 
 Two worker processes, one per checkout (each imports its own ``rpc_planning``), build the
-scenes of ``bench_paths.py`` (the nine Table 6.1 scenes and 200 seeded random ones), warm up,
-and then plan the scene the driver names; the driver asks them alternately (the order
-swapped scene by scene), so that machine load hits both alike. A scene's time is the least
-of 5 CPU times per round and the least over the rounds. Printed: each side's median and the
-median of the per-scene ratio B/A (the same checkout against itself gives 0.99-1.01 on the
-shared 2-core machine).
+scenes of this directory's ``bench_paths.py`` (the nine Table 6.1 scenes and 200 seeded
+random ones), warm up, and then plan the scene the driver names; the driver asks them
+alternately (the order swapped scene by scene), so that machine load hits both alike. A
+scene's time is the least of 5 CPU times per round and the least over the rounds. Printed:
+each side's median and the median of the per-scene ratio B/A (the same checkout against
+itself gives 0.99-1.01 on the shared 2-core machine).
 
 Run: .venv/bin/python bench/ab_paths.py <checkout A> <checkout B> [--rounds 2]
 """
 import argparse
+import os
 import subprocess
 import sys
 import time
 
 
 def worker(tree):
-    sys.path.insert(0, tree + '/bench')
+    # The scenes come from this script's bench_paths (the same scenes for both checkouts,
+    # also an older one without load_scenes); the planner from the checkout.
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     sys.path.insert(0, tree)
-    import numpy as np
-    import yaml
-
     import bench_paths
-    from rpc_planning.core.io import scenarios as rpc_io
     from rpc_planning.core.model.robot import RpcRobot
     from rpc_planning.core.planning.pipeline import plan
     robot = RpcRobot.from_config()
-    rng = np.random.default_rng(2026)
-    scenes = []
-    for name in bench_paths.SCENES:
-        with open(rpc_io.scenario_path(name), encoding='utf-8') as stream:
-            request = yaml.safe_load(stream)
-        start, goal = request['waypoints']['cartesian']
-        scenes.append((request['obstacles'], start, goal))
-    for _ in range(200):
-        entries, start, goal = bench_paths.random_scene(robot, rng)
-        scenes.append((entries, start.tolist(), goal.tolist()))
-    requests = [{'waypoints': {'cartesian': [list(s), list(g)]}, 'obstacles': e,
-                 'options': {'path_only': True}} for e, s, g in scenes]
+    requests = [{'waypoints': {'cartesian': [start.tolist(), goal.tolist()]},
+                 'obstacles': entries, 'options': {'path_only': True}}
+                for _, entries, start, goal in bench_paths.load_scenes(robot)]
     for request in requests:
         plan(request, robot)
     print(len(requests), flush=True)

@@ -129,6 +129,25 @@ def random_scene(robot, rng):
             return entries, start, goal
 
 
+def load_scenes(robot, n_random=200, seed=2026):
+    """
+    Build the nine Table 6.1 scenes, then ``n_random`` seeded random ones.
+
+    Returns a list of (name, obstacle entries, start (3,), goal (3,)).
+    """
+    rng = np.random.default_rng(seed)
+    scenes = []
+    for name in SCENES:
+        with open(rpc_io.scenario_path(name), encoding='utf-8') as stream:
+            req = yaml.safe_load(stream)
+        start, goal = np.asarray(req['waypoints']['cartesian'])
+        scenes.append((name, req['obstacles'], start, goal))
+    for k in range(n_random):
+        entries, start, goal = random_scene(robot, rng)
+        scenes.append((f'random_{k:03d}', entries, start, goal))
+    return scenes
+
+
 def _timed(call, repeat):
     """Return call()'s first result and the least wall and CPU time (s) of ``repeat`` calls."""
     first, wall, cpu = None, np.inf, np.inf
@@ -161,16 +180,7 @@ def main():
                         help='also run OMPL with its own discrete motion check')
     args = parser.parse_args()
     robot = RpcRobot.from_config()
-    rng = np.random.default_rng(args.seed)
-    scenes = []
-    for name in SCENES:
-        with open(rpc_io.scenario_path(name), encoding='utf-8') as stream:
-            req = yaml.safe_load(stream)
-        start, goal = np.asarray(req['waypoints']['cartesian'])
-        scenes.append((name, req['obstacles'], start, goal))
-    for k in range(args.random):
-        entries, start, goal = random_scene(robot, rng)
-        scenes.append((f'random_{k:03d}', entries, start, goal))
+    scenes = load_scenes(robot, args.random, args.seed)
     # Warm-up (Numba kernels, OMPL import), not timed.
     plan({'waypoints': {'cartesian': [scenes[0][2].tolist(), scenes[0][3].tolist()]},
               'obstacles': scenes[0][1], 'options': {'path_only': True}}, robot)

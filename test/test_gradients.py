@@ -336,15 +336,15 @@ before = signatures()
 statuses = []
 for request in json.loads(sys.argv[1]):
     result = plan(request, robot)
-    statuses.append(result.status.name)
+    replan = None
     if result.ok and result.spline is not None and request.get('obstacles'):
         splice = 0.3 * result.trajectory['motion_time_s']
         states = result.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
         moved = copy.deepcopy(request)
         moved['obstacles'][0]['position'][0] += 0.01
-        statuses.append(plan(moved, robot, start_state={'q': states[0],
-                             'derivatives': states[1:4]},
-                             warm_start=warm_start_from(result, splice)).status.name)
+        replan = plan(moved, robot, start_state={'q': states[0], 'derivatives': states[1:4]},
+                      warm_start=warm_start_from(result, splice)).status.name
+    statuses.append([result.status.name, replan])
 after = signatures()
 print(json.dumps({'new': sorted(k for k, v in after.items() if v != before.get(k, 0)),
                   'statuses': statuses}))
@@ -373,7 +373,10 @@ def test_warm_up_leaves_nothing_to_compile(robot):
     out = subprocess.run([sys.executable, '-c', _AFTER_WARM_UP, json.dumps(requests)],
                          capture_output=True, text=True, timeout=900, check=True).stdout
     report = json.loads(out.strip().splitlines()[-1])
-    assert report['statuses'].count('OK') >= len(requests), report['statuses']
+    # Every request planned to the end (so its kernels ran), and the replans too.
+    assert [first for first, _ in report['statuses']] == ['OK'] * len(requests), report
+    replans = [again for _, again in report['statuses'] if again is not None]
+    assert replans and set(replans) == {'OK'}, report
     assert report['new'] == [], f'kernels first used after the warm-up: {report["new"]}'
 
 
