@@ -157,6 +157,29 @@ def test_default_is_within_one_percent_of_the_best(robot, default_plans):
     assert planned >= 9
 
 
+@pytest.mark.parametrize('name', ['t5', 't7', 'case2_cube'])
+def test_two_stage_starts_keep_the_optimum_for_fewer_iterations(robot, monkeypatch, name):
+    """
+    Check the cold starts' two stages (gradients.STAGE) against one stage of MAXITER.
+
+    The same optimum (relative 1e-9) with at most as many SLSQP iterations; on T5, whose two
+    zig-zagging starts the first stage cuts off, at least 40 fewer. A wrong pruning rule
+    (dropping the start that finds the optimum) fails the first assertion.
+    """
+    result = {}
+    one_stage, two_stages = gradients.MAXITER, gradients.STAGE
+    for stage in (one_stage, two_stages):
+        monkeypatch.setattr(gradients, 'STAGE', stage)
+        result[stage] = plan(scenario(name), robot)
+        assert result[stage].ok, (name, stage, result[stage].message)
+    one, two = result[one_stage], result[two_stages]
+    assert two.objective['value'] == pytest.approx(one.objective['value'], rel=1e-9)
+    assert two.algorithm['iterations'] <= one.algorithm['iterations']
+    if name == 't5':
+        assert two.algorithm['iterations'] <= one.algorithm['iterations'] - 40, \
+            (one.algorithm, two.algorithm)
+
+
 def dense_violations(robot, result, obstacles, period=1e-4):
     """
     Violated families and the FCL clearance by the independent dense check (0.1 ms grid).

@@ -33,6 +33,10 @@ from rpc_planning.core.planning.optim.base import Cancelled, Result, StopReason
 STEP = 1e-7
 #: SLSQP iteration limit per start and the number of starts.
 MAXITER = 60
+#: Iterations of every cold start's first stage; only the starts that end it unconverged and
+#: below the best converged feasible objective go on to MAXITER (T5: two of its three starts
+#: zig-zag for 60 iterations at 1.5-4x the optimum one start reaches in 16; issue 15's p95).
+STAGE = 35
 #: SLSQP's relative objective tolerance from a warm start: 1e-6 of the objective, far
 #: inside the 1 % objective bound of issue 15, and a few iterations instead of tens.
 WARM_FTOL = 1e-6
@@ -242,14 +246,15 @@ def _starts(derivatives, lower, upper, rng, n_ray=24, n_random=128):
 
 def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
     """
-    One SLSQP run from x0; returns (x, f, violation, iterations, f0, violation0).
+    One SLSQP run from x0; returns (x, f, violation, iterations, f0, violation0, converged).
 
     ``ftol`` is SLSQP's tolerance on the objective scaled by its value at x0 (a relative
     change): :data:`WARM_FTOL` for a warm start, which begins near its optimum.
 
     Values and Jacobians are cached per point: a line-search point costs one candidate, a
     Jacobian n + 1 in one batch (the base point included). f0, violation0 are the values at
-    the start (clipped to the box).
+    the start (clipped to the box); ``converged`` is False when the run stopped at
+    ``maxiter``.
     """
     values, jacobians = {}, {}
 
@@ -298,7 +303,8 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
         ok = np.flatnonzero(np.clip(gs, 0.0, None).sum(axis=1) <= 0)
         if ok.size:
             x, f, v = batch[ok[0]], fs[ok[0]], 0.0
-    return x, float(f), v, int(result.nit), float(f0), float(np.clip(g0, 0.0, None).sum())
+    return (x, float(f), v, int(result.nit), float(f0), float(np.clip(g0, 0.0, None).sum()),
+            result.status != 9)      # 9: SLSQP's "iteration limit reached"
 
 
 def minimize(problem, bounds, rng, settings):
@@ -321,22 +327,29 @@ def minimize(problem, bounds, rng, settings):
     best = None
     iterations = 0
     warm_failed, warm_end = False, None
+    # Cold starts run in two stages: STAGE iterations each, then the unconverged ones that
+    # are still below the best converged feasible end resume (_resume).
+    first_stage = maxiter if warm is not None else min(STAGE, maxiter)
+    unconverged, converged_best = [], None
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
             raise Cancelled()
-        x, f, v, nit, f0, v0 = _slsqp(derivatives, x0, maxiter,
-                                      WARM_FTOL if warm is not None else 1e-10)
+        x, f, v, nit, f0, v0, converged = _slsqp(derivatives, x0, first_stage,
+                                                 WARM_FTOL if warm is not None else 1e-10)
         iterations += nit
-        # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
-        confirmed = (warm is None and best is not None and best[2] <= 0 and v <= 0
-                     and abs(f - best[1]) <= AGREE * abs(best[1]))
         for cand in ((x, f, v), (x0, f0, v0)):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
-        if confirmed:
+        if not converged and first_stage < maxiter:
+            unconverged.append((x, f, v))
+            continue
+        # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
+        if _agrees(converged_best, f, v):
             # Two starts ended feasible at the same optimum: a further start would find it
             # again (T5/T7: one start in three saved, the p95 of issue 15).
             break
+        if v <= 0 and (converged_best is None or f < converged_best):
+            converged_best = f
         if warm is not None:
             if best[2] <= 0:
                 # A replan's warm start sits next to its optimum (the old intervals, the
@@ -355,6 +368,10 @@ def minimize(problem, bounds, rng, settings):
                 if _better(f, v, best[1], best[2]):
                     best = (x, f, v)
             break
+    else:
+        best, more = _resume(derivatives, unconverged, best, converged_best,
+                             maxiter - first_stage, settings)
+        iterations += more
     if best[2] > 0 or (warm_failed and settings.search_if_warm_fails):
         # No start led to a feasible point (a small island of the Stribeck rule, e.g. a replan
         # from a moving state), or the warm start of a repair did not (the cold starts may
@@ -401,6 +418,38 @@ def minimize(problem, bounds, rng, settings):
                   evaluations=derivatives.evaluations,
                   stop_reason=StopReason.LOCAL_OPTIMUM,
                   detail=f'SLSQP from {len(starts)} start(s)')
+
+
+def _agrees(converged_best, f, v):
+    """Tell whether a feasible end f confirms the best converged feasible objective."""
+    return converged_best is not None and v <= 0 and \
+        abs(f - converged_best) <= AGREE * abs(converged_best)
+
+
+def _resume(derivatives, unconverged, best, converged_best, iterations_left, settings):
+    """
+    Run the second stage of the cold starts: continue the unconverged first-stage ends.
+
+    An end at or above the best converged feasible objective is dropped: SLSQP from there
+    zig-zags (T5) or descends to an optimum no better. The others, lowest first, resume for
+    ``iterations_left``; an end that confirms the best optimum (:func:`_agrees`) stops the
+    stage. Returns the best (x, f, violation) and the iterations spent.
+    """
+    spent = 0
+    for x, f, v in sorted(unconverged, key=lambda end: (end[2] > 0, end[1])):
+        if converged_best is not None and f >= converged_best:
+            continue
+        if settings.should_stop is not None and settings.should_stop():
+            raise Cancelled()
+        x, f, v, nit = _slsqp(derivatives, x, iterations_left)[:4]
+        spent += nit
+        if _better(f, v, best[1], best[2]):
+            best = (x, f, v)
+        if _agrees(converged_best, f, v):
+            break
+        if v <= 0 and (converged_best is None or f < converged_best):
+            converged_best = f
+    return best, spent
 
 
 def _slow_down(derivatives, x):
