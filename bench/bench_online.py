@@ -272,6 +272,11 @@ def main():
             row.update(cpu_cold=cpu_cold, cpu_warm=cpu_warm, keep_t=keep_t, kept=kept)
             pso_t, pso = timed(robot, with_algorithm(moved, BASELINE),
                                start_state=start_state)
+            if hot.ok:
+                # Where the warm replan's time goes: its optimiser, the final check, the rest
+                # (request handling, the path reuse check, the report).
+                row.update(warm_opt_t=hot.timing['optimiser_s'],
+                           warm_check_t=hot.timing['check_s'])
             row.update(cold_t=cold_t, warm_t=warm_t, pso_replan_t=pso_t, cold_ok=cold.ok,
                        warm_ok=hot.ok, pso_replan_ok=pso.ok,
                        warm_ratio=hot.objective['value'] / cold.objective['value']
@@ -332,6 +337,22 @@ def main():
               f'{np.median(pso):.1f} | {np.median(ratio):.1f}x | {ratio.min():.1f}x | '
               f'{sum(r["warm_ok"] for r in chosen)}/{len(chosen)} | '
               f'{np.nanmax(objective):.4f} |')
+    print("\nWhere a warm replan's time goes (wall, medians) and the ratio a warm optimiser "
+          'of zero cost would reach: cold / (warm - its optimiser), the median of per-scene '
+          'ratios. The rest is shared with the cold plan: the final check on the published '
+          'trajectory, request handling, the path reuse check and the report.\n')
+    print('| scenes | warm total [ms] | optimiser [ms] | final check [ms] | rest [ms] | '
+          'cold / warm | cold / (warm - optimiser) |')
+    print('|---|---|---|---|---|---|---|')
+    for label, sel in GROUPS:
+        chosen = [r for r in rows if sel(r) and 'warm_opt_t' in r and r['cold_ok']]
+        warm = np.array([r['warm_t'] for r in chosen]) * 1e3
+        opt = np.array([r['warm_opt_t'] for r in chosen]) * 1e3
+        check = np.array([r['warm_check_t'] for r in chosen]) * 1e3
+        cold = np.array([r['cold_t'] for r in chosen]) * 1e3
+        print(f'| {label} ({len(chosen)}) | {np.median(warm):.1f} | {np.median(opt):.1f} | '
+              f'{np.median(check):.1f} | {np.median(warm - opt - check):.1f} | '
+              f'{np.median(cold / warm):.1f}x | {np.median(cold / (warm - opt)):.1f}x |')
     print("\nThe same replans in CPU time (robust to a loaded machine), and the node's first "
           'answer: the remaining trajectory checked against the moved obstacles (kept when it '
           'keeps replan_clearance; only then is no replan needed).\n')

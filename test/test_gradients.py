@@ -180,6 +180,20 @@ def test_two_stage_starts_keep_the_optimum_for_fewer_iterations(robot, monkeypat
             (one.algorithm, two.algorithm)
 
 
+def test_report_timing_parts_add_up(robot, default_plans):
+    """
+    Check the report's stage times (plan_report.schema.json ``timing``).
+
+    The optimiser and the final check are disjoint parts of the trajectory stage, which with
+    the path stage makes the total.
+    """
+    for name, result in default_plans.items():
+        t = result.timing
+        assert 0 < t['optimiser_s'] and 0 < t['check_s'], (name, t)
+        assert t['optimiser_s'] + t['check_s'] <= t['trajectory_s'], (name, t)
+        assert t['path_s'] + t['trajectory_s'] == pytest.approx(t['total_s'], abs=1e-3)
+
+
 def dense_violations(robot, result, obstacles, period=1e-4):
     """
     Violated families and the FCL clearance by the independent dense check (0.1 ms grid).

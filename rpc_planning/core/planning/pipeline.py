@@ -332,11 +332,13 @@ def _optimise(context, inflate):
                                   max(0.0, left - min(0.2 * options.time_budget_s, 2.0)),
                                   **extra)
     validation.check_iteration_work(settings.population, len(context.waypoints))
+    optimiser_started = time.perf_counter()
     result = optim.get(name)(problem, problem.bounds, np.random.default_rng(options.seed),
                              settings)
     result.evaluations += start_evals
-    trajectory_s = time.perf_counter() - context.trajectory_started
-    timing = {'path_s': context.path_s, 'trajectory_s': trajectory_s, 'total_s': 0.0}
+    now = time.perf_counter()
+    timing = {'path_s': context.path_s, 'trajectory_s': now - context.trajectory_started,
+              'total_s': 0.0, 'optimiser_s': now - optimiser_started}
     algorithm = {'name': name, 'seed': options.seed, 'iterations': int(result.iterations),
                  'evaluations': int(result.evaluations),
                  'stop_reason': result.stop_reason.value}
@@ -416,11 +418,13 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None,
     # the controller's quintics), and every constraint family has a repair (repair.py);
     # fixed intervals (options.intervals) are checked as given (max_rounds=0).
     robot = context.robot
+    check_started = time.perf_counter()
     outcome = check_and_repair(evaluator, h, context.options.sample_period, context.collision,
                                reoptimise=None if problem is None else
                                _reoptimiser(problem, context.options.seed),
                                check=lambda *args: _dense_check(*args),
                                max_rounds=max_rounds)
+    timing = dict(timing, check_s=time.perf_counter() - check_started)
     ver, spline = outcome.verification, outcome.spline
     pts = ver.points
     duration = float(spline.duration[0])
