@@ -151,19 +151,23 @@ def keep_check(robot, moved, first):
     Time the planner node's first answer to a changed obstacle set (ros/replanning.py).
 
     The remaining trajectory from the splice, on its published grid, against the moved
-    obstacles with the node's defaults (stop_clearance 0.06 m, replan_clearance 0.01 m):
-    kept (no replan needed) when it keeps replan_clearance. Returns (seconds, kept).
+    obstacles with the node's defaults (``NodeOptions``: stop_clearance 0.06 m,
+    replan_clearance 0.01 m): kept (no replan needed) when it keeps replan_clearance.
+    Returns (seconds, kept).
     """
     from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
     from rpc_planning.core.planning.replan import clearance_profile, contact_in
+    from rpc_planning.ros.parameters import NodeOptions
+    defaults = NodeOptions()
     splice = 0.3 * first.trajectory['motion_time_s']
     period = float(moved.get('options', {}).get('sample_period', 0.01))
     started = time.perf_counter()
     collision = CollisionModel(robot, [obstacle_from_dict(o, i)
                                        for i, o in enumerate(moved.get('obstacles', []))])
-    profile = clearance_profile(first.spline, collision, splice, period, 0.06,
-                                stop_below=0.01)
-    kept = contact_in(profile, 0.01) is None
+    keep = max(defaults.stop_clearance, defaults.replan_clearance)   # as ros/replanning.py
+    profile = clearance_profile(first.spline, collision, splice, period, keep,
+                                stop_below=defaults.replan_clearance)
+    kept = contact_in(profile, defaults.replan_clearance) is None
     return time.perf_counter() - started, kept
 
 
