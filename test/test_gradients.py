@@ -160,24 +160,24 @@ def test_default_is_within_one_percent_of_the_best(robot, default_plans):
 @pytest.mark.parametrize('name', ['t5', 't7', 'case2_cube'])
 def test_two_stage_starts_keep_the_optimum_for_fewer_iterations(robot, monkeypatch, name):
     """
-    Check the cold starts' two stages (gradients.STAGE) against one stage of MAXITER.
+    Check the cold starts' two stages and abandonment against one stage of MAXITER.
 
-    The same optimum (relative 1e-9) with at most as many SLSQP iterations; on T5, whose two
-    zig-zagging starts the first stage cuts off, at least 40 fewer. A wrong pruning rule
-    (dropping the start that finds the optimum) fails the first assertion.
+    ``gradients.STAGE`` and ``ABANDON_ABOVE`` against every start run to MAXITER: the same
+    optimum (relative 1e-9) with at most as many SLSQP iterations; on T5, whose two
+    zig-zagging starts the first stage cuts off and whose third start is abandoned, at least
+    60 fewer. A wrong pruning rule (dropping the start that finds the optimum) fails the
+    first assertion.
     """
-    result = {}
-    one_stage, two_stages = gradients.MAXITER, gradients.STAGE
-    for stage in (one_stage, two_stages):
-        monkeypatch.setattr(gradients, 'STAGE', stage)
-        result[stage] = plan(scenario(name), robot)
-        assert result[stage].ok, (name, stage, result[stage].message)
-    one, two = result[one_stage], result[two_stages]
-    assert two.objective['value'] == pytest.approx(one.objective['value'], rel=1e-9)
-    assert two.algorithm['iterations'] <= one.algorithm['iterations']
+    defaults = plan(scenario(name), robot)
+    monkeypatch.setattr(gradients, 'STAGE', gradients.MAXITER)
+    monkeypatch.setattr(gradients, 'ABANDON_ABOVE', np.inf)
+    one_stage = plan(scenario(name), robot)
+    assert defaults.ok and one_stage.ok, (defaults.message, one_stage.message)
+    assert defaults.objective['value'] == pytest.approx(one_stage.objective['value'], rel=1e-9)
+    assert defaults.algorithm['iterations'] <= one_stage.algorithm['iterations']
     if name == 't5':
-        assert two.algorithm['iterations'] <= one.algorithm['iterations'] - 40, \
-            (one.algorithm, two.algorithm)
+        assert defaults.algorithm['iterations'] <= one_stage.algorithm['iterations'] - 60, \
+            (one_stage.algorithm, defaults.algorithm)
 
 
 def test_report_timing_parts_add_up(robot, default_plans):

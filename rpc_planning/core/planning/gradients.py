@@ -37,6 +37,11 @@ MAXITER = 60
 #: below the best converged feasible objective go on to MAXITER (T5: two of its three starts
 #: zig-zag for 60 iterations at 1.5-4x the optimum one start reaches in 16; issue 15's p95).
 STAGE = 35
+#: A later cold start whose objective is still ABANDON_ABOVE times the best converged
+#: feasible one after ABANDON_AFTER iterations is abandoned (T5's third start: 2-6x the
+#: optimum from its third iteration to its 35th).
+ABANDON_AFTER = 8
+ABANDON_ABOVE = 1.25
 #: SLSQP's relative objective tolerance from a warm start: 1e-6 of the objective, far
 #: inside the 1 % objective bound of issue 15, and a few iterations instead of tens.
 WARM_FTOL = 1e-6
@@ -244,7 +249,7 @@ def _starts(derivatives, lower, upper, rng, n_ray=24, n_random=128):
     return points[order[:STARTS]]
 
 
-def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
+def _slsqp(derivatives, x0, maxiter, ftol=1e-10, abandon_above=None):
     """
     One SLSQP run from x0; returns (x, f, violation, iterations, f0, violation0, converged).
 
@@ -254,7 +259,8 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
     Values and Jacobians are cached per point: a line-search point costs one candidate, a
     Jacobian n + 1 in one batch (the base point included). f0, violation0 are the values at
     the start (clipped to the box); ``converged`` is False when the run stopped at
-    ``maxiter``.
+    ``maxiter`` or was abandoned: with ``abandon_above`` (an objective value) the run stops
+    when its iterate is still above it after :data:`ABANDON_AFTER` iterations.
     """
     values, jacobians = {}, {}
 
@@ -284,12 +290,20 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
 
     f0, g0 = value(x0)
     scale = abs(f0) if f0 and np.isfinite(f0) else 1.0
+    done = [0]
+
+    def abandon(intermediate_result):
+        done[0] += 1
+        if done[0] >= ABANDON_AFTER and value(intermediate_result.x)[0] > abandon_above:
+            raise StopIteration      # SciPy ends the run with status 99
+
     result = scipy_minimize(
         lambda x: value(x)[0] / scale, x0, jac=lambda x: jacobian(x)[0] / scale,
         method='SLSQP', bounds=list(zip(derivatives.lower, derivatives.upper)),
         constraints=[{'type': 'ineq', 'fun': lambda x: -value(x)[1],
                       'jac': lambda x: -jacobian(x)[1]}],
-        options={'maxiter': maxiter, 'ftol': ftol})
+        options={'maxiter': maxiter, 'ftol': ftol},
+        callback=None if abandon_above is None else abandon)
     x = clipped(result.x)
     f, g = value(x)
     v = float(np.clip(g, 0.0, None).sum())
@@ -304,7 +318,7 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10):
         if ok.size:
             x, f, v = batch[ok[0]], fs[ok[0]], 0.0
     return (x, float(f), v, int(result.nit), float(f0), float(np.clip(g0, 0.0, None).sum()),
-            result.status != 9)      # 9: SLSQP's "iteration limit reached"
+            result.status not in (9, 99))    # 9: the iteration limit; 99: abandoned
 
 
 def minimize(problem, bounds, rng, settings):
@@ -334,14 +348,15 @@ def minimize(problem, bounds, rng, settings):
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
             raise Cancelled()
-        x, f, v, nit, f0, v0, converged = _slsqp(derivatives, x0, first_stage,
-                                                 WARM_FTOL if warm is not None else 1e-10)
+        x, f, v, nit, f0, v0, converged = _slsqp(
+            derivatives, x0, first_stage, WARM_FTOL if warm is not None else 1e-10,
+            abandon_above=None if converged_best is None else ABANDON_ABOVE * converged_best)
         iterations += nit
         for cand in ((x, f, v), (x0, f0, v0)):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
         if not converged and first_stage < maxiter:
-            unconverged.append((x, f, v))
+            unconverged.append((x, f, v))     # an abandoned end is above the best: dropped
             continue
         # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
         if _agrees(converged_best, f, v):
