@@ -42,14 +42,16 @@ def case3_points():
     return np.stack([CASE3_X, np.full(4, CASE3_LINE[0]), np.full(4, CASE3_LINE[1])], axis=1)
 
 
-def paraboloid(centre, radius, elevation=True):
+def paraboloid(centre, radius, elevation=True, tangent_radius=None):
     """
     Frame and parameters of the bounding paraboloid (Eq. 4.6) of a footprint sphere.
 
     Y' points from the base origin (0, 0, 0) to the centre: in 3D (``elevation``, the two
     angles beta and delta of Fig. 4.7) or in the horizontal plane (ours, ``regions.py``).
     The vertex is at distance L - r along Y' (P5), the surface passes through the tangent
-    points P1, P2 of the lines from the origin (Eq. 4.5).
+    points P1, P2 of the lines from the origin (Eq. 4.5) to the sphere of radius
+    ``tangent_radius`` (default: ``radius``; the thesis' cube uses 7 and 11,
+    ``THESIS_PARABOLOID``).
 
     Returns
     -------
@@ -67,8 +69,9 @@ def paraboloid(centre, radius, elevation=True):
     e_x = np.cross(e_y, [0.0, 0.0, 1.0])
     e_x /= np.linalg.norm(e_x)
     e_z = np.cross(e_x, e_y)
-    along = (length ** 2 - radius ** 2) / length
-    lateral = radius * np.sqrt(length ** 2 - radius ** 2) / length
+    r_t = radius if tangent_radius is None else tangent_radius
+    along = (length ** 2 - r_t ** 2) / length
+    lateral = r_t * np.sqrt(length ** 2 - r_t ** 2) / length
     h = length - radius
     return np.stack((e_x, e_y, e_z)), h, lateral ** 2 / (4.0 * (along - h))
 
@@ -155,7 +158,7 @@ def parabola_distances(point, y_directrix, y_focus, height=None):
     return np.sqrt((y - y_directrix) ** 2 + dz2), np.sqrt(x ** 2 + (y - y_focus) ** 2 + dz2)
 
 
-def reconstruct_steps(rows, start, goal, distances, offset=1.0):
+def reconstruct_steps(rows, start, goal, distances, offset=1.0, offsets=None):
     """
     Recover the printed points of a path table under a d1/d2 convention, step by step.
 
@@ -163,7 +166,8 @@ def reconstruct_steps(rows, start, goal, distances, offset=1.0):
     |u_i - u_{i-1}| = step, |P_f - u_i| = objective - offset (Table 6.10's convention),
     and the convention's d1(u_i), d2(u_i) equal to the printed ones. The overdetermined
     system has a zero residual only if the convention is the thesis'. Least squares from
-    several starts around u_{i-1}; the solution is the next step's u_{i-1}.
+    several starts around u_{i-1} (``offsets``, cm; default six in front of it); the solution
+    is the next step's u_{i-1}.
 
     Returns
     -------
@@ -175,7 +179,8 @@ def reconstruct_steps(rows, start, goal, distances, offset=1.0):
     from scipy.optimize import least_squares
     prev, goal = np.asarray(start, float), np.asarray(goal, float)
     points, residuals = [], []
-    offsets = [(sx * 5.0, -5.0, sz * 5.0) for sx in (-1, 1) for sz in (-1, 0, 1)]
+    if offsets is None:
+        offsets = [(sx * 5.0, -5.0, sz * 5.0) for sx in (-1, 1) for sz in (-1, 0, 1)]
     for objective, step, d1, d2 in rows:
         def residual(u, prev=prev, row=(objective, step, d1, d2)):
             a, b = distances(u)
@@ -248,3 +253,233 @@ def cube_d1_combinations():
             p = lateral ** 2 / (4.0 * (along - h))
             out.append((name_v, name_t, abs(depth - (h - p))))
     return out
+
+
+# The thesis' sphere and cube paraboloid (Tables 6.8-6.10): Y' from the base origin to the
+# centre in 3D (``paraboloid``), vertex at L - r_v (P5), surface through the tangent points of
+# a sphere of radius r_t, as (r_v, r_t) [cm]. Read off Table 6.10's GA rows
+# (``fit_case3_paraboloid``: sphere 7.0000, 7.0000, its radius; cube 7.0000, 11.0000, neither
+# a dimension of the edge-10 cube) and confirmed on the sphere and cube rows of Tables 6.8 and
+# 6.9 (``reconstruct_paraboloid_rows``, docs/reproduction.md "The sphere and cube paraboloid").
+THESIS_PARABOLOID = {'sphere': (7.0, 7.0), 'cube': (7.0, 11.0)}
+
+# Tables 6.8 and 6.9, sphere and cube rows of the PSO and GA columns: per step (objective,
+# "R^2" = step length, d1, d2) [cm], as printed (the FMA columns: thesis_data.TABLE_PATH_FMA).
+# Table 6.9's GA cube objective at step 3, 11.5121, is kept as printed: every other row fits
+# the reconstruction to 1e-4 cm, this one only as 12.5121 (a misprinted digit).
+TABLE_PATH_PARABOLOID = {
+(1, 'cube', 'pso'): [(34.08216, 10.100078, 1.134963, 11.134983),
+ (24.53634, 10.1, 4.451509, 14.451527),
+ (14.44998, 10.1, 10.8569, 20.856907),
+ (4.350074, 10.099991, 17.784955, 31.674002)],
+(1, 'cube', 'ga'): [(34.0934, 10.100016, 1.019745, 11.019754),
+ (24.5792, 10.100001, 4.265708, 14.265725),
+ (14.4941, 10.100024, 10.752402, 20.755891),
+ (4.3999, 10.100001, 17.604364, 31.725525)],
+(1, 'sphere', 'pso'): [(35.58808, 10.100048, 0.000742, 10.0008),
+ (26.93568, 10.100167, 0.690543, 10.690661),
+ (16.83562, 10.100012, 6.640042, 18.337287),
+ (6.73586, 10.099976, 12.529257, 30.536539)],
+(1, 'sphere', 'ga'): [(35.588, 10.100266, 1.5e-05, 10.000023),
+ (26.9192, 10.099999, 0.517815, 10.517828),
+ (16.8354, 10.10001, 6.279379, 18.176919),
+ (6.7361, 10.099999, 12.458753, 30.386515)],
+(2, 'cube', 'pso'): [(31.57304, 10.1001, 7.032306, 17.03253),
+ (22.55778, 10.100054, 4.48811, 14.488135),
+ (12.49308, 10.099994, 6.376829, 16.376927),
+ (2.393097, 10.100003, 9.208457, 22.670024)],
+(2, 'cube', 'ga'): [(31.5787, 10.100016, 7.181349, 17.18135),
+ (22.577, 10.099998, 4.550138, 14.550155),
+ (11.5121, 10.100024, 6.401017, 16.401028),
+ (2.4126, 10.100003, 9.232009, 22.629942)],
+(2, 'sphere', 'pso'): [(31.02152, 10.1, 4.437653, 14.437697),
+ (22.82884, 10.100009, 0.302583, 10.302584),
+ (12.72897, 10.099923, 2.638295, 13.916404),
+ (2.628998, 10.099996, 5.027833, 22.169599)],
+(2, 'sphere', 'ga'): [(31.0639, 10.099922, 5.123569, 15.123648),
+ (23.0702, 10.100027, 0.889584, 10.889735),
+ (12.9703, 10.1, 2.920177, 14.307398),
+ (2.871, 10.1, 4.983077, 22.112398)],
+}
+Z_TERMS = ('signed', 'abs', 'euclidean')
+
+
+def thesis_distances(points, centre, vertex_radius, tangent_radius, z_term='signed'):
+    """
+    d1 and d2 of Tables 6.8-6.10 for spheres and cubes (the thesis' code, reconstructed).
+
+    In the frame of ``paraboloid`` (3D axis, vertex radius r_v, tangent radius r_t):
+    d1 = |y' - (h - p)|, the unsigned distance to the directrix plane, and
+    d2 = sqrt(x'^2 + (y' - (h + p))^2) + z', the distance to the focus in the X'Y' plane plus
+    the signed height z' (e_z' = e_x' x e_y'), not the Euclidean distance of Eq. 5.8.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 3)
+        Points [cm] in the base frame.
+    centre : array_like, shape (3,)
+    vertex_radius, tangent_radius : float
+        r_v (vertex at L - r_v) and r_t (tangent points), cm.
+    z_term : {'signed', 'abs', 'euclidean'}
+        'signed' + z' (the thesis'), 'abs' + |z'|, 'euclidean' sqrt(x'^2 + dy'^2 + z'^2)
+        (Eq. 5.8); the last two only to show that they do not fit.
+
+    Returns
+    -------
+    d1, d2 : ndarray, shape (n,)
+
+    """
+    axes, h, p = paraboloid(centre, vertex_radius, tangent_radius=tangent_radius)
+    local = np.atleast_2d(np.asarray(points, float)) @ axes.T
+    d1 = np.abs(local[:, 1] - (h - p))
+    planar = np.hypot(local[:, 0], local[:, 1] - (h + p))
+    if z_term == 'euclidean':
+        return d1, np.hypot(planar, local[:, 2])
+    return d1, planar + (local[:, 2] if z_term == 'signed' else np.abs(local[:, 2]))
+
+
+def line_height(centre=CENTRE):
+    """Height z' of the case-3 line in the 3D-axis frame (constant along the line), cm."""
+    return float((case3_points()[0] @ paraboloid(centre, 7.0)[0].T)[2])
+
+
+def line_d2_forms(d2, centre=CENTRE):
+    """
+    Fit the printed d2 on the case-3 line with the forms a distance to the focus could take.
+
+    On the line only x' = x varies; y' and z' are fixed (z' = ``line_height``). The forms:
+    the Euclidean distance sqrt(x^2 + c) (one parameter c); sqrt(x^2 + z'^2) + b, the focus
+    distance in the X'Z' plane plus |y' - y_F| (one parameter b, z' from the geometry); and
+    sqrt(x^2 + a^2) + b, the focus distance in the X'Y' plane plus z' (two parameters, b
+    predicted to be z'). Least squares over the four points.
+
+    Parameters
+    ----------
+    d2 : array_like, shape (4,)
+        The printed d2 at ``case3_points``.
+
+    Returns
+    -------
+    dict
+        Form name -> (parameters, residual (4,): fitted minus printed, cm).
+
+    """
+    from scipy.optimize import least_squares
+    d2 = np.asarray(d2, float)
+    x, z = CASE3_X, line_height(centre)
+    forms = {
+        'sqrt(x^2 + c)': (lambda q: np.sqrt(x ** 2 + q[0] ** 2), [d2.min()]),
+        "sqrt(x^2 + z'^2) + b": (lambda q: np.sqrt(x ** 2 + z ** 2) + q[0], [0.0]),
+        'sqrt(x^2 + a^2) + b': (lambda q: np.sqrt(x ** 2 + q[0] ** 2) + q[1], [5.0, 5.0]),
+    }
+    out = {}
+    for name, (model, guess) in forms.items():
+        sol = least_squares(lambda q, m=model: m(q) - d2, guess)
+        params = np.abs(sol.x[:1]) ** 2 if name == 'sqrt(x^2 + c)' else sol.x
+        out[name] = (np.r_[params, sol.x[1:]] if name == 'sqrt(x^2 + c)' else params, sol.fun)
+    return out
+
+
+def tangent_radius_for(vertex_radius, p, centre=CENTRE):
+    """
+    Radius r_t of the tangent sphere whose paraboloid (vertex at L - r_v) has focal length p.
+
+    p(r_t) = r_t^2 (1 - r_t^2 / L^2) / (4 (r_v - r_t^2 / L)) grows from 0 to infinity on
+    0 < r_t < sqrt(r_v L); NaN when p <= 0 or r_v <= 0.
+    """
+    from scipy.optimize import brentq
+    length = float(np.linalg.norm(centre))
+    if p <= 0.0 or vertex_radius <= 0.0:
+        return float('nan')
+    top = np.sqrt(vertex_radius * length) * (1.0 - 1e-12)
+
+    def excess(r):
+        return r * r * (1.0 - r * r / length ** 2) / (4.0 * (vertex_radius - r * r / length)) - p
+    return brentq(excess, 1e-9, top, xtol=1e-12)
+
+
+def fit_case3_paraboloid(rows, centre=CENTRE):
+    """
+    Every paraboloid consistent with Table 6.10's GA rows of a sphere or a cube.
+
+    On the case-3 line |d1| = |y' - y_D| is constant and d2 = sqrt(x^2 + a^2) + z'
+    (``line_d2_forms``) gives |y' - y_F| = a. The line can lie on either side of the
+    directrix and of the focus: four branches, each with its vertex y_V = (y_D + y_F) / 2 =
+    L - r_v and p = (y_F - y_D) / 2, and (where p > 0) the tangent radius r_t that gives
+    that p (``tangent_radius_for``).
+
+    Parameters
+    ----------
+    rows : sequence of (d1, d2)
+        The four GA rows (``thesis_data.TABLE_6_10_GA_D[obstacle]``).
+
+    Returns
+    -------
+    list of dict
+        directrix side, focus side, y_directrix, y_focus, vertex_radius, p, tangent_radius.
+
+    """
+    data = np.asarray(rows, float)
+    y = float((case3_points()[0] @ paraboloid(centre, 7.0)[0].T)[1])
+    a = abs(float(line_d2_forms(data[:, 1], centre)['sqrt(x^2 + a^2) + b'][0][0]))
+    d1 = float(data[:, 0].mean())
+    length = float(np.linalg.norm(centre))
+    out = []
+    for side_d, y_d in (('focus side', y - d1), ('origin side', y + d1)):
+        for side_f, y_f in (('before the focus', y + a), ('beyond the focus', y - a)):
+            p = 0.5 * (y_f - y_d)
+            r_v = length - 0.5 * (y_f + y_d)
+            out.append({'directrix side': side_d, 'focus side': side_f, 'y_directrix': y_d,
+                        'y_focus': y_f, 'vertex_radius': r_v, 'p': p,
+                        'tangent_radius': tangent_radius_for(r_v, p, centre)})
+    return out
+
+
+def paraboloid_rows(obstacle):
+    """The sphere or cube rows of Tables 6.8 and 6.9, {(case, algorithm): rows}."""
+    from thesis_data import TABLE_PATH_FMA
+    return {(case, alg): (TABLE_PATH_FMA[f'case{case}_{obstacle}'] if alg == 'fma'
+                          else TABLE_PATH_PARABOLOID[(case, obstacle, alg)])
+            for case in (1, 2) for alg in ('fma', 'pso', 'ga')}
+
+
+# Starts of reconstruct_steps for the paraboloid rows: u_{i-1} and the corners of a 12 cm cube
+# around it (the default six starts miss case 1's PSO sphere points, whose d1 is near 0; a
+# 3 x 3 x 3 grid finds the same residuals for the thesis' convention and for Eq. 5.8).
+GRID_STARTS = [(0.0, 0.0, 0.0)] + [(a, b, c) for a in (-6.0, 6.0) for b in (-6.0, 6.0)
+                                   for c in (-6.0, 6.0)]
+
+
+def reconstruct_paraboloid_rows(obstacle, radii=None, z_term='signed', rows=None):
+    """
+    ``reconstruct_steps`` on every sphere or cube row of Tables 6.8 and 6.9 (not used in the fit).
+
+    Each printed row (objective, step, d1, d2) gives four equations for its point's three
+    coordinates under ``thesis_distances``, so a wrong convention leaves a residual.
+
+    Parameters
+    ----------
+    obstacle : {'sphere', 'cube'}
+    radii : (float, float), optional
+        (r_v, r_t); default ``THESIS_PARABOLOID[obstacle]``.
+    z_term : str
+        See ``thesis_distances``.
+    rows : dict, optional
+        {(case, algorithm): rows} instead of ``paraboloid_rows(obstacle)``.
+
+    Returns
+    -------
+    dict
+        (case, algorithm) -> (points (4, 3), residuals (4, 4): step, objective, d1, d2), cm.
+
+    """
+    from thesis_data import CASE_START_GOAL
+    r_v, r_t = THESIS_PARABOLOID[obstacle] if radii is None else radii
+
+    def distances(u):
+        d1, d2 = thesis_distances(u, CENTRE, r_v, r_t, z_term)
+        return d1[0], d2[0]
+    tables = paraboloid_rows(obstacle) if rows is None else rows
+    return {key: reconstruct_steps(table, *CASE_START_GOAL[key[0]], distances,
+                                   offsets=GRID_STARTS)
+            for key, table in tables.items()}
