@@ -18,8 +18,9 @@ from rpc_planning.core.planning.thesis_code import THESIS_CODE_LOADS  # noqa: E4
 
 # Sections that depend on the spline, the model and the thesis' numbers only, not on the
 # planner's search (a planner change must not make this test stale): Tables 6.16, 6.19
-# (torques of joints 4-5), 6.10, the d1/d2 convention, the cylinder parabola and g7.
-REDUCED = ('table_6_16', 'joint45', 'case3', 'd1d2', 'cylinder', 'g4')
+# (torques of joints 4-5), 6.10, the d1/d2 convention, the cylinder parabola, the sphere and
+# cube paraboloid and g7.
+REDUCED = ('table_6_16', 'joint45', 'case3', 'd1d2', 'cylinder', 'paraboloid', 'g4')
 
 
 def _run(*args, cwd=ROOT):
@@ -81,6 +82,47 @@ def test_the_thesis_cylinder_parabola_reproduces_tables_6_8_and_6_9():
                 worst_3d = max(worst_3d, float(np.abs(res).max()))
     assert worst_2d < 0.01            # every printed row of cases 1 and 2, 4 equations each
     assert worst_3d > 0.5             # the 3D reading does not fit case 1
+
+
+def test_the_thesis_cube_paraboloid_reproduces_table_6_10():
+    # Read off the GA rows: d2 = sqrt(x^2 + a^2) + b on the case-3 line, with b the line's
+    # height z' in the 3D-axis frame (predicted, not fitted to it), then the four branches.
+    from thesis_data import TABLE_6_10_GA_D
+    printed = np.array(TABLE_6_10_GA_D['cube'])
+    par, res = pa.line_d2_forms(printed[:, 1])['sqrt(x^2 + a^2) + b']
+    assert par[1] == pytest.approx(pa.line_height(), abs=1e-3)
+    assert np.abs(res).max() < 2e-4
+    fits = [b for b in pa.fit_case3_paraboloid(printed) if b['p'] > 0]
+    radii = sorted((round(b['vertex_radius'], 3), round(b['tangent_radius'], 3)) for b in fits)
+    assert radii == [(4.558, 7.335), (7.0, 11.0)]          # the second is the convention
+    # The convention gives the printed |d1| = 2.4421 (and d2) at every point; the cube's own
+    # dimensions (5, 7.07, 8.66) and the near-side radius 6.478 of the earlier search do not.
+    d1, d2 = pa.thesis_distances(pa.case3_points(), pa.CENTRE, *pa.THESIS_PARABOLOID['cube'])
+    assert np.abs(d1 - printed[:, 0]).max() < 1e-4
+    assert np.abs(d1 - 2.4421).max() < 1e-4
+    assert np.abs(d2 - printed[:, 1]).max() < 2e-4
+    for r in (5.0, np.sqrt(50.0), np.sqrt(75.0), 6.478):
+        other = pa.thesis_distances(pa.case3_points(), pa.CENTRE, r, r)
+        assert max(np.abs(other[0] - printed[:, 0]).max(),
+                   np.abs(other[1] - printed[:, 1]).max()) > 0.5
+    sphere = np.array(TABLE_6_10_GA_D['sphere'])
+    d1, d2 = pa.thesis_distances(pa.case3_points(), pa.CENTRE, *pa.THESIS_PARABOLOID['sphere'])
+    assert np.abs(d1 - sphere[:, 0]).max() < 2e-4 and np.abs(d2 - sphere[:, 1]).max() < 3e-4
+
+
+def test_the_thesis_cube_paraboloid_reproduces_tables_6_8_and_6_9():
+    # Four equations per printed row, three unknowns: a wrong convention leaves a residual.
+    res = {key: np.abs(r).max() for key, (_, r) in pa.reconstruct_paraboloid_rows('cube').items()}
+    assert max(res[(1, 'pso')], res[(1, 'ga')], res[(2, 'pso')]) < 2e-4
+    assert max(res[(1, 'fma')], res[(2, 'fma')]) < 0.03
+    assert res[(2, 'ga')] > 0.3                        # the printed 11.5121 at step 3 ...
+    rows = {(2, 'ga'): list(pa.paraboloid_rows('cube')[(2, 'ga')])}
+    rows[(2, 'ga')][2] = (12.5121,) + tuple(rows[(2, 'ga')][2][1:])
+    fixed = pa.reconstruct_paraboloid_rows('cube', rows=rows)[(2, 'ga')][1]
+    assert np.abs(fixed).max() < 2e-4                  # ... fits as 12.5121
+    euclid = pa.reconstruct_paraboloid_rows('cube', z_term='euclidean',
+                                            rows={(2, 'pso'): pa.paraboloid_rows('cube')[(2, 'pso')]})
+    assert np.abs(euclid[(2, 'pso')][1]).max() > 1.0   # Eq. 5.8's distance does not fit
 
 
 def test_scipy_oracle_agrees_with_the_project_spline():

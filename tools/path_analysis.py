@@ -375,8 +375,7 @@ def line_d2_forms(d2, centre=CENTRE):
     out = {}
     for name, (model, guess) in forms.items():
         sol = least_squares(lambda q, m=model: m(q) - d2, guess)
-        params = np.abs(sol.x[:1]) ** 2 if name == 'sqrt(x^2 + c)' else sol.x
-        out[name] = (np.r_[params, sol.x[1:]] if name == 'sqrt(x^2 + c)' else params, sol.fun)
+        out[name] = (sol.x ** 2 if name == 'sqrt(x^2 + c)' else sol.x, sol.fun)
     return out
 
 

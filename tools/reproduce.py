@@ -25,12 +25,78 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, 'tools'))
 
+import numpy as np  # noqa: E402
+import path_analysis as pa  # noqa: E402
 import repro_paths  # noqa: E402
 import repro_traj  # noqa: E402
-from repro_common import Context  # noqa: E402
+from repro_common import Context, fmt  # noqa: E402
+from thesis_data import TABLE_6_10_GA_D  # noqa: E402
 
 DOC = os.path.join(ROOT, 'docs', 'reproduction.md')
-SECTIONS = {**repro_traj.SECTIONS, **repro_paths.SECTIONS}
+
+
+def section_paraboloid(ctx):
+    """The sphere and cube paraboloid of Tables 6.8-6.10 (d1 and d2), read off and tested."""
+    out = ["d2 on the case-3 line (`path_analysis.line_d2_forms`; Table 6.10's GA rows; x' = x "
+           "varies, y' and z' are fixed; z' of the line in the 3D-axis frame = "
+           f'{pa.line_height():.4f} cm), least squares over the four points:', '',
+           '| obstacle | form of d2 | parameters | worst abs(residual) [cm] |',
+           '|---|---|---|---|']
+    for obstacle in ('sphere', 'cube'):
+        d2 = np.array(TABLE_6_10_GA_D[obstacle])[:, 1]
+        for name, (par, res) in pa.line_d2_forms(d2).items():
+            out.append(f'| {obstacle} | {name} | {fmt(par, 6)} | {np.abs(res).max():.2g} |')
+    out += ['', "The four branches left by |d1| = abs(y' − y_D) and abs(y' − y_F) = a "
+            '(`path_analysis.fit_case3_paraboloid`; the line on either side of the directrix '
+            'and of the focus), each with its vertex radius r_v = L − y_V and the radius r_t of '
+            'the sphere whose tangent points (Eq. 4.5) give its p (`tangent_radius_for`; "-" '
+            'when p ≤ 0):', '',
+            '| obstacle | line, directrix | line, focus | r_v | p | r_t |', '|---|---|---|---|---|---|']
+    for obstacle in ('sphere', 'cube'):
+        for b in pa.fit_case3_paraboloid(TABLE_6_10_GA_D[obstacle]):
+            r_t = '-' if np.isnan(b['tangent_radius']) else f'{b["tangent_radius"]:.4f}'
+            out.append(f'| {obstacle} | {b["directrix side"]} | {b["focus side"]} | '
+                       f'{b["vertex_radius"]:.4f} | {b["p"]:.4f} | {r_t} |')
+    out += ['', "The convention (`path_analysis.THESIS_PARABOLOID`, `thesis_distances`: d1 = "
+            "abs(y' − y_D), d2 = sqrt(x'² + (y' − y_F)²) + z') at the four case-3 points against "
+            "Table 6.10's GA columns:", '',
+            '| obstacle | r_v, r_t | d1 | d2 | worst difference d1, d2 |', '|---|---|---|---|---|']
+    for obstacle in ('sphere', 'cube'):
+        thesis = np.array(TABLE_6_10_GA_D[obstacle])
+        radii = pa.THESIS_PARABOLOID[obstacle]
+        d1, d2 = pa.thesis_distances(pa.case3_points(), pa.CENTRE, *radii)
+        out.append(f'| {obstacle} | {radii[0]:g}, {radii[1]:g} | {fmt(d1, 7)} (thesis '
+                   f'{fmt(thesis[:, 0], 7)}) | {fmt(d2, 6)} (thesis {fmt(thesis[:, 1], 6)}) | '
+                   f'{np.abs(d1 - thesis[:, 0]).max():.1e}, '
+                   f'{np.abs(d2 - thesis[:, 1]).max():.1e} |')
+    fixed = {key: list(rows) for key, rows in pa.paraboloid_rows('cube').items()
+             if key == (2, 'ga')}
+    fixed[(2, 'ga')][2] = (12.5121,) + tuple(fixed[(2, 'ga')][2][1:])
+    variants = [('cube', (7.0, 11.0), 'signed', None, "7, 11; + z' (the thesis')"),
+                ('cube', (7.0, 11.0), 'signed', fixed,
+                 "7, 11; + z'; Table 6.9 GA step 3 objective read 12.5121"),
+                ('cube', (7.0, 11.0), 'abs', None, "7, 11; + abs(z')"),
+                ('cube', (7.0, 11.0), 'euclidean', None, '7, 11; Euclidean (Eq. 5.8)'),
+                ('cube', (np.sqrt(75.0),) * 2, 'signed', None,
+                 "8.66, 8.66 (circumscribed, §4.2); + z'"),
+                ('sphere', (7.0, 7.0), 'signed', None, "7, 7; + z' (the thesis')"),
+                ('sphere', (7.0, 7.0), 'euclidean', None, '7, 7; Euclidean (Eq. 5.8)')]
+    out += ['', 'Test on Tables 6.8 and 6.9 (cases 1 and 2, FMA, PSO, GA; not used in the fit): '
+            "each printed row gives four equations for its point's three coordinates "
+            "(`path_analysis.reconstruct_paraboloid_rows`, chained from the case's start, "
+            'objective = distance + 1 cm); worst abs(residual) over the four steps and the four '
+            'equations [cm]:', '',
+            '| obstacle | r_v, r_t; d2 | case 1: FMA, PSO, GA | case 2: FMA, PSO, GA |',
+            '|---|---|---|---|']
+    for obstacle, radii, z_term, rows, label in variants:
+        res = pa.reconstruct_paraboloid_rows(obstacle, radii, z_term, rows)
+        cells = [', '.join(f'{np.abs(res[(case, alg)][1]).max():.2g}' if (case, alg) in res
+                           else '-' for alg in ('fma', 'pso', 'ga')) for case in (1, 2)]
+        out.append(f'| {obstacle} | {label} | {cells[0]} | {cells[1]} |')
+    return out
+
+
+SECTIONS = {**repro_traj.SECTIONS, **repro_paths.SECTIONS, 'paraboloid': section_paraboloid}
 MARK = re.compile(r'<!-- begin (\w+) -->\n(.*?)<!-- end \1 -->', re.S)
 
 
