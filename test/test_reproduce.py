@@ -120,8 +120,8 @@ def test_the_thesis_cube_paraboloid_reproduces_tables_6_8_and_6_9():
     rows[(2, 'ga')][2] = (12.5121,) + tuple(rows[(2, 'ga')][2][1:])
     fixed = pa.reconstruct_paraboloid_rows('cube', rows=rows)[(2, 'ga')][1]
     assert np.abs(fixed).max() < 2e-4                  # ... fits as 12.5121
-    euclid = pa.reconstruct_paraboloid_rows('cube', z_term='euclidean',
-                                            rows={(2, 'pso'): pa.paraboloid_rows('cube')[(2, 'pso')]})
+    pso = {(2, 'pso'): pa.paraboloid_rows('cube')[(2, 'pso')]}
+    euclid = pa.reconstruct_paraboloid_rows('cube', z_term='euclidean', rows=pso)
     assert np.abs(euclid[(2, 'pso')][1]).max() > 1.0   # Eq. 5.8's distance does not fit
 
 

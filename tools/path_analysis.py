@@ -318,6 +318,7 @@ def thesis_distances(points, centre, vertex_radius, tangent_radius, z_term='sign
     points : array_like, shape (n, 3)
         Points [cm] in the base frame.
     centre : array_like, shape (3,)
+        Obstacle centre [cm] (``CENTRE``).
     vertex_radius, tangent_radius : float
         r_v (vertex at L - r_v) and r_t (tangent points), cm.
     z_term : {'signed', 'abs', 'euclidean'}
@@ -357,6 +358,8 @@ def line_d2_forms(d2, centre=CENTRE):
     ----------
     d2 : array_like, shape (4,)
         The printed d2 at ``case3_points``.
+    centre : array_like, shape (3,)
+        Obstacle centre [cm], for z'.
 
     Returns
     -------
@@ -411,6 +414,8 @@ def fit_case3_paraboloid(rows, centre=CENTRE):
     ----------
     rows : sequence of (d1, d2)
         The four GA rows (``thesis_data.TABLE_6_10_GA_D[obstacle]``).
+    centre : array_like, shape (3,)
+        Obstacle centre [cm].
 
     Returns
     -------
@@ -435,7 +440,7 @@ def fit_case3_paraboloid(rows, centre=CENTRE):
 
 
 def paraboloid_rows(obstacle):
-    """The sphere or cube rows of Tables 6.8 and 6.9, {(case, algorithm): rows}."""
+    """Return the sphere or cube rows of Tables 6.8 and 6.9, {(case, algorithm): rows}."""
     from thesis_data import TABLE_PATH_FMA
     return {(case, alg): (TABLE_PATH_FMA[f'case{case}_{obstacle}'] if alg == 'fma'
                           else TABLE_PATH_PARABOLOID[(case, obstacle, alg)])
@@ -451,7 +456,7 @@ GRID_STARTS = [(0.0, 0.0, 0.0)] + [(a, b, c) for a in (-6.0, 6.0) for b in (-6.0
 
 def reconstruct_paraboloid_rows(obstacle, radii=None, z_term='signed', rows=None):
     """
-    ``reconstruct_steps`` on every sphere or cube row of Tables 6.8 and 6.9 (not used in the fit).
+    Run ``reconstruct_steps`` on the sphere or cube rows of Tables 6.8 and 6.9 (not fitted).
 
     Each printed row (objective, step, d1, d2) gives four equations for its point's three
     coordinates under ``thesis_distances``, so a wrong convention leaves a residual.
@@ -459,6 +464,7 @@ def reconstruct_paraboloid_rows(obstacle, radii=None, z_term='signed', rows=None
     Parameters
     ----------
     obstacle : {'sphere', 'cube'}
+        Which rows, and the default radii.
     radii : (float, float), optional
         (r_v, r_t); default ``THESIS_PARABOLOID[obstacle]``.
     z_term : str

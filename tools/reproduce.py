@@ -36,7 +36,7 @@ DOC = os.path.join(ROOT, 'docs', 'reproduction.md')
 
 
 def section_paraboloid(ctx):
-    """The sphere and cube paraboloid of Tables 6.8-6.10 (d1 and d2), read off and tested."""
+    """Render the sphere and cube paraboloid of Tables 6.8-6.10 (d1, d2), read off and tested."""
     out = ["d2 on the case-3 line (`path_analysis.line_d2_forms`; Table 6.10's GA rows; x' = x "
            "varies, y' and z' are fixed; z' of the line in the 3D-axis frame = "
            f'{pa.line_height():.4f} cm), least squares over the four points:', '',
@@ -51,7 +51,8 @@ def section_paraboloid(ctx):
             'and of the focus), each with its vertex radius r_v = L − y_V and the radius r_t of '
             'the sphere whose tangent points (Eq. 4.5) give its p (`tangent_radius_for`; "-" '
             'when p ≤ 0):', '',
-            '| obstacle | line, directrix | line, focus | r_v | p | r_t |', '|---|---|---|---|---|---|']
+            '| obstacle | line, directrix | line, focus | r_v | p | r_t |',
+            '|---|---|---|---|---|---|']
     for obstacle in ('sphere', 'cube'):
         for b in pa.fit_case3_paraboloid(TABLE_6_10_GA_D[obstacle]):
             r_t = '-' if np.isnan(b['tangent_radius']) else f'{b["tangent_radius"]:.4f}'
@@ -79,8 +80,10 @@ def section_paraboloid(ctx):
                 ('cube', (7.0, 11.0), 'euclidean', None, '7, 11; Euclidean (Eq. 5.8)'),
                 ('cube', (np.sqrt(75.0),) * 2, 'signed', None,
                  "8.66, 8.66 (circumscribed, §4.2); + z'"),
+                ('cube', (7.0, 7.0), 'signed', None, "7, 7 (the sphere's); + z'"),
                 ('sphere', (7.0, 7.0), 'signed', None, "7, 7; + z' (the thesis')"),
-                ('sphere', (7.0, 7.0), 'euclidean', None, '7, 7; Euclidean (Eq. 5.8)')]
+                ('sphere', (7.0, 7.0), 'euclidean', None, '7, 7; Euclidean (Eq. 5.8)'),
+                ('sphere', (7.0, 11.0), 'signed', None, "7, 11 (the cube's); + z'")]
     out += ['', 'Test on Tables 6.8 and 6.9 (cases 1 and 2, FMA, PSO, GA; not used in the fit): '
             "each printed row gives four equations for its point's three coordinates "
             "(`path_analysis.reconstruct_paraboloid_rows`, chained from the case's start, "
