@@ -84,6 +84,13 @@ def section_paraboloid(ctx):
                 ('sphere', (7.0, 7.0), 'signed', None, "7, 7; + z' (the thesis')"),
                 ('sphere', (7.0, 7.0), 'euclidean', None, '7, 7; Euclidean (Eq. 5.8)'),
                 ('sphere', (7.0, 11.0), 'signed', None, "7, 11 (the cube's); + z'")]
+    for obstacle in ('cube', 'sphere'):             # the other branch with p > 0
+        for b in pa.fit_case3_paraboloid(TABLE_6_10_GA_D[obstacle]):
+            if b['p'] > 0 and abs(b['vertex_radius'] - pa.THESIS_PARABOLOID[obstacle][0]) > 0.01:
+                radii = (b['vertex_radius'], b['tangent_radius'])
+                variants.append((obstacle, radii, 'signed', None,
+                                 f"{radii[0]:.4g}, {radii[1]:.4g} (the other branch, "
+                                 f"{b['directrix side']}); + z'"))
     out += ['', 'Test on Tables 6.8 and 6.9 (cases 1 and 2, FMA, PSO, GA; not used in the fit): '
             "each printed row gives four equations for its point's three coordinates "
             "(`path_analysis.reconstruct_paraboloid_rows`, chained from the case's start, "
