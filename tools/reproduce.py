@@ -13,7 +13,7 @@ Examples (from the repository root)::
 
     .venv/bin/python tools/reproduce.py                       # rewrite every section
     .venv/bin/python tools/reproduce.py --check               # CI: the doc is current
-    .venv/bin/python tools/reproduce.py --check --sections table_6_16 joint45 case3 d1d2 g4
+    .venv/bin/python tools/reproduce.py --check --sections case3 d1d2 cylinder paraboloid
 """
 import argparse
 import difflib
