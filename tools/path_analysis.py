@@ -2,7 +2,10 @@
 The path-table experiments behind docs/reproduction.md, Tables 6.8-6.10.
 
 The case-3 conventions (objective offset, step band, stop test) and the d1/d2 convention of
-the printed rows, tried against candidate definitions (Eq. 4.5-4.7, 5.8, 5.9).
+the printed rows, tried against candidate definitions (Eq. 4.5-4.7, 5.8, 5.9). Found: the
+cylinder's 2D parabola (``cylinder_parabola``) and the sphere and cube paraboloid
+(``THESIS_PARABOLOID``, ``thesis_distances``), each fitted on Table 6.10 and tested on the
+rows of Tables 6.8 and 6.9 (``reconstruct_steps``).
 """
 import numpy as np
 
