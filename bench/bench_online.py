@@ -235,6 +235,8 @@ def main():
     parser.add_argument('--random', type=int, default=50)
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--ros', action='store_true', help='also the ~/plan round trip')
+    parser.add_argument('--cold-runs', type=int, default=5,
+                        help='fresh processes per algorithm for the first plan after start-up')
     parser.add_argument('--ros-only', action='store_true', help='only the ~/plan round trip')
     args = parser.parse_args()
     if args.ros_only:
@@ -374,15 +376,21 @@ def main():
               f'{sum(r["kept"] for r in chosen)}/{len(chosen)} | '
               f'{np.median(wall_cold / keep):.0f}x |')
 
-    print('\n### First plan after a cold start (fresh process, case2_cylinder) [ms]\n')
+    print(f'\n### First plan after a cold start (case2_cylinder, {args.cold_runs} fresh '
+          'processes each, the two algorithms alternating; medians) [ms]\n')
     print('| algorithm | warm-up before ready [s] | first plan | best of next 4 | '
-          'first / warm |')
-    print('|---|---|---|---|---|')
+          'first / warm (median) | first / warm (each process) |')
+    print('|---|---|---|---|---|---|')
+    runs = {name: [] for name in (BASELINE, DEFAULT)}
+    for _ in range(args.cold_runs):
+        for name, warm in ((BASELINE, False), (DEFAULT, True)):
+            runs[name].append(cold_start(name, warm))
     for name, warm in ((BASELINE, False), (DEFAULT, True)):
-        w, first, best = cold_start(name, warm)
+        w, first, best = np.array(runs[name]).T
         label = f'{name} ({"warm-up" if warm else "no warm-up, as today"})'
-        print(f'| {label} | {w:.2f} | {first * 1e3:.0f} | {best * 1e3:.0f} | '
-              f'{first / best:.2f} |')
+        print(f'| {label} | {np.median(w):.2f} | {np.median(first) * 1e3:.0f} | '
+              f'{np.median(best) * 1e3:.0f} | {np.median(first / best):.2f} | '
+              f'{", ".join(f"{r:.2f}" for r in first / best)} |')
 
     if args.ros:
         print_roundtrip()
