@@ -35,8 +35,10 @@ STEP = 1e-7
 MAXITER = 60
 #: Iterations of every cold start's first stage; only the starts that end it unconverged and
 #: below the best converged feasible objective go on to MAXITER (T5: two of its three starts
-#: zig-zag for 60 iterations at 1.5-4x the optimum one start reaches in 16; issue 15's p95).
-STAGE = 35
+#: zig-zag for 60 iterations at 1.5-4x the optimum another reaches in 16; with the
+#: abandonment below 136 -> 44 iterations, the same optimum on bench_online's 61 scenes at 20,
+#: 25 and 35; issue 15's p95).
+STAGE = 20
 #: A later cold start whose objective is still ABANDON_ABOVE times the best converged
 #: feasible one after ABANDON_AFTER iterations is abandoned (T5's third start: 2-6x the
 #: optimum from its third iteration to its 35th).
