@@ -305,7 +305,7 @@ def test_bad_trajectories_refused_and_the_thread_lives_on(loop):
     try:
         assert wait_for(lambda: len(states) > 5, 10), 'joint_states stopped'
     finally:
-        loop.client.destroy_subscription(sub)
+        loop.destroy(sub)
     assert robot_node.thread.is_alive() and robot_node.fault is None
     np.testing.assert_allclose(states[-1].position, home, atol=0.01)
 

@@ -257,7 +257,7 @@ def test_start_current_without_a_fresh_state_is_robot_state_stale(harness, robot
     assert wait_for(lambda: any(r.get('request_id') == 'stale-2' for r in harness.reports))
     report = [r for r in harness.reports if r.get('request_id') == 'stale-2'][-1]
     assert report['error_code'] == -23 and 's old (max_state_age 0.001 s)' in report['message']
-    harness.client.destroy_publisher(pub)
+    harness.destroy(pub)
     node.set_parameters([Parameter('max_state_age', value=0.5)])
     node.joint_state = None
 

@@ -145,7 +145,7 @@ def test_burst_of_requests_every_one_reported(harness):
         assert wait_for(lambda: reported() >= set(ids), 60), set(ids) - reported()
     finally:
         node.queue.max_pending = original
-        harness.client.destroy_publisher(burst_pub)
+        harness.destroy(burst_pub)
     statuses = {}
     for r in harness.reports:
         if r.get('request_id') in ids:
@@ -270,3 +270,37 @@ def test_stale_trajectory_mid_execution_is_rejected_and_current_continues(robot)
         assert np.abs(np.diff(log, axis=0)).max() < 0.01
     finally:
         h.close()
+
+
+def test_harness_stops_its_spin_thread_before_the_executor():
+    """
+    Nothing spins while the harness destroys an entity or the executor (node_main.SpinThread).
+
+    rclpy's Executor.shutdown() destroys its guard condition, and destroy_publisher /
+    destroy_subscription the entity's event handlers, under a thread that may be building
+    its wait set from them; that thread died ("'NoneType' object has no attribute 'handle'",
+    InvalidHandle). Destroying or shutting down under the spinning thread, as the harness and
+    three tests did, fails here; after a destroy the harness spins again (a message arrives).
+    """
+    h = Harness(domain_offset=61)
+    alive = []
+    for owner, name in ((h.executor, 'shutdown'), (h.client, 'destroy_publisher')):
+        original = getattr(owner, name)
+
+        def recording(*args, _original=original, _name=name, **kwargs):
+            alive.append((_name, h.spinner.thread.is_alive()))
+            return _original(*args, **kwargs)
+
+        setattr(owner, name, recording)
+    received = []
+    h.client.create_subscription(String, 'spin_check', received.append, 10)
+    pub = h.client.create_publisher(String, 'spin_check', 10)
+    h.destroy(pub)
+    other = h.client.create_publisher(String, 'spin_check', 10)
+    assert wait_for(lambda: other.get_subscription_count() > 0, 10)
+    other.publish(String(data='after destroy'))
+    assert wait_for(lambda: received, 10), 'the harness stopped spinning after destroy()'
+    h.close()
+    # destroy(), then close(): shutdown and the client's own destroy_node (its publishers).
+    assert alive[0] == ('destroy_publisher', False) and ('shutdown', False) in alive, alive
+    assert not any(spinning for _, spinning in alive), alive

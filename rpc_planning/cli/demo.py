@@ -11,7 +11,6 @@ import json
 import os
 import shutil
 import sys
-import threading
 import time
 
 import numpy as np
@@ -36,6 +35,7 @@ def run_demo(scenario='case1_cube', out='out', then_t5=True, log=print):
     from std_srvs.srv import Trigger
 
     from rpc_planning.core.io import scenarios as rpc_io
+    from rpc_planning.ros.node_main import SpinThread
     from rpc_planning.core.io.report import write_report
     from rpc_planning.core.model.robot import RpcRobot
     from rpc_planning.ros.mock_robot_node import MockRobotNode
@@ -75,8 +75,7 @@ def run_demo(scenario='case1_cube', out='out', then_t5=True, log=print):
     executor = MultiThreadedExecutor(num_threads=6, context=context)
     for node in (planner, robot_node, recorder, client):
         executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = SpinThread(executor)
     summary = {'scenario': scenario, 'plans': [], 'tracking': []}
     try:
         time.sleep(1.0)
@@ -121,7 +120,7 @@ def run_demo(scenario='case1_cube', out='out', then_t5=True, log=print):
         summary['peaks'] = [r.get('peaks') for r in reports if r.get('status') == 'OK']
         summary['limits'] = next((r.get('limits') for r in reports if r.get('limits')), None)
     finally:
-        executor.shutdown(timeout_sec=5)
+        spinner.stop(timeout=5.0)
         for node in (client, recorder, robot_node, planner):
             node.destroy_node()
         rclpy.shutdown(context=context)

@@ -1,9 +1,68 @@
 """The one ``main`` of every node (Jazzy form: init, spin, destroy, try_shutdown)."""
+import contextlib
 import signal
 import sys
+import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+
+class SpinThread:
+    """
+    Spin an executor on a background thread; :meth:`stop` ends the thread, then the executor.
+
+    rclpy's ``Executor.shutdown()`` destroys its guard condition while a thread inside
+    ``spin()`` may still be building its wait set: that thread then dies with "'NoneType'
+    object has no attribute 'handle'" or an ``InvalidHandle`` of a destroyed event handler
+    (seen at test teardown under load). Here the thread spins ``spin_once`` until a stop flag
+    is set and is joined before the executor shuts down, as :func:`run_node` does in its own
+    thread. :meth:`paused` holds the thread outside the executor, for destroying a publisher
+    or a subscription under it (their event handlers are in the wait set being built: the
+    same ``InvalidHandle``).
+
+    Parameters
+    ----------
+    executor : rclpy.executors.Executor
+        With its nodes added.
+    period : float
+        ``spin_once`` timeout [s]: how long :meth:`stop` waits at most for the thread.
+
+    """
+
+    def __init__(self, executor, period=0.05):
+        self.executor = executor
+        self.period = float(period)
+        self._stop = threading.Event()
+        self._start()
+
+    def _start(self):
+        self._stop.clear()
+        self.thread = threading.Thread(target=self._spin, daemon=True, name='spin')
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set() and self.executor.context.ok():
+            self.executor.spin_once(timeout_sec=self.period)
+
+    def _join(self, timeout):
+        self._stop.set()
+        self.executor.wake()
+        self.thread.join(timeout=timeout)
+
+    @contextlib.contextmanager
+    def paused(self, timeout=30.0):
+        """Hold the spin thread outside the executor for the ``with`` block."""
+        self._join(timeout)
+        try:
+            yield
+        finally:
+            self._start()
+
+    def stop(self, timeout=30.0):
+        """Stop spinning, join the thread, then shut the executor (and its pool) down."""
+        self._join(timeout)
+        self.executor.shutdown(timeout_sec=timeout)
 
 
 class _Termination:

@@ -6,7 +6,6 @@ The ROS-free helpers (key points, scenario loader, ``wait_for`` ...) are in
 """
 import json
 import os
-import threading
 import time
 
 import numpy as np
@@ -19,6 +18,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
+from rpc_planning.ros.node_main import SpinThread
 from rpc_planning.ros.conversions import duration_to_seconds, obstacles_to_markers, \
     points_to_pose_array
 from rpc_planning.ros.planner_node import LATCHED
@@ -90,8 +90,7 @@ class Harness:
         self.cancel_client = self.client.create_client(Trigger, '/rpc_planner/cancel')
         for node in self.nodes + [self.client]:
             self.executor.add_node(node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = SpinThread(self.executor)
 
     def call(self, client, timeout=60.0):
         assert client.wait_for_service(timeout_sec=20.0)
@@ -103,11 +102,22 @@ class Harness:
         assert client.wait_for_service(timeout_sec=20.0)
         return client.call_async(Trigger.Request())
 
+    def destroy(self, entity):
+        """
+        Destroy a publisher or subscription of the client node while nothing spins.
+
+        Destroyed under the spin thread, its event handlers can be in the wait set being
+        built, and the thread dies with ``InvalidHandle`` (node_main.SpinThread).
+        """
+        with self.spinner.paused():
+            if hasattr(entity, 'publish'):
+                self.client.destroy_publisher(entity)
+            else:
+                self.client.destroy_subscription(entity)
+
     def close(self):
-        # The spin thread ends before the nodes go: destroyed under a spinning executor (its
-        # shutdown took over 5 s under load) a node's guard condition was None in its wait set.
-        self.executor.shutdown(timeout_sec=30.0)
-        self.thread.join(timeout=30.0)
+        # The spin thread ends, then the executor, then the nodes (node_main.SpinThread).
+        self.spinner.stop(timeout=30.0)
         for node in self.nodes + [self.client]:
             node.destroy_node()
         rclpy.shutdown(context=self.context)
