@@ -93,6 +93,11 @@ def timed(robot, request, **kwargs):
     return time.perf_counter() - started, result
 
 
+def milliseconds(rows, key):
+    """Column ``key`` of the rows, in ms, shape (len(rows),)."""
+    return np.array([r[key] for r in rows]) * 1e3
+
+
 def stats(values):
     values = np.asarray(values) * 1e3
     return np.median(values), np.percentile(values, 95), np.percentile(values, 99)
@@ -334,9 +339,9 @@ def main():
     print('|---|---|---|---|---|---|---|---|')
     for label, sel in GROUPS:
         chosen = [r for r in rows if sel(r) and 'cold_t' in r and r['cold_ok']]
-        warm = np.array([r['warm_t'] for r in chosen]) * 1e3
-        cold = np.array([r['cold_t'] for r in chosen]) * 1e3
-        pso = np.array([r['pso_replan_t'] for r in chosen]) * 1e3
+        warm = milliseconds(chosen, 'warm_t')
+        cold = milliseconds(chosen, 'cold_t')
+        pso = milliseconds(chosen, 'pso_replan_t')
         ratio = cold / warm
         objective = np.array([r['warm_ratio'] for r in chosen])
         print(f'| {label} ({len(chosen)}) | {np.median(warm):.1f} | {np.median(cold):.1f} | '
@@ -352,10 +357,10 @@ def main():
     print('|---|---|---|---|---|---|---|')
     for label, sel in GROUPS:
         chosen = [r for r in rows if sel(r) and 'warm_opt_t' in r and r['cold_ok']]
-        warm = np.array([r['warm_t'] for r in chosen]) * 1e3
-        opt = np.array([r['warm_opt_t'] for r in chosen]) * 1e3
-        check = np.array([r['warm_check_t'] for r in chosen]) * 1e3
-        cold = np.array([r['cold_t'] for r in chosen]) * 1e3
+        warm = milliseconds(chosen, 'warm_t')
+        opt = milliseconds(chosen, 'warm_opt_t')
+        check = milliseconds(chosen, 'warm_check_t')
+        cold = milliseconds(chosen, 'cold_t')
         print(f'| {label} ({len(chosen)}) | {np.median(warm):.1f} | {np.median(opt):.1f} | '
               f'{np.median(check):.1f} | {np.median(warm - opt - check):.1f} | '
               f'{np.median(cold / warm):.1f}x | {np.median(cold / (warm - opt)):.1f}x |')
@@ -367,10 +372,10 @@ def main():
     print('|---|---|---|---|---|---|---|')
     for label, sel in GROUPS:
         chosen = [r for r in rows if sel(r) and 'cold_t' in r and r['cold_ok']]
-        warm = np.array([r['cpu_warm'] for r in chosen]) * 1e3
-        cold = np.array([r['cpu_cold'] for r in chosen]) * 1e3
-        keep = np.array([r['keep_t'] for r in chosen]) * 1e3
-        wall_cold = np.array([r['cold_t'] for r in chosen]) * 1e3
+        warm = milliseconds(chosen, 'cpu_warm')
+        cold = milliseconds(chosen, 'cpu_cold')
+        keep = milliseconds(chosen, 'keep_t')
+        wall_cold = milliseconds(chosen, 'cold_t')
         print(f'| {label} ({len(chosen)}) | {np.median(warm):.1f} | {np.median(cold):.1f} | '
               f'{np.median(cold / warm):.1f}x | {np.median(keep):.1f} | '
               f'{sum(r["kept"] for r in chosen)}/{len(chosen)} | '
