@@ -184,14 +184,15 @@ def test_report_timing_parts_add_up(robot, default_plans):
     """
     Check the report's stage times (plan_report.schema.json ``timing``).
 
-    The optimiser and the final check are disjoint parts of the trajectory stage, which with
-    the path stage makes the total.
+    The optimiser and the final check are disjoint parts of the trajectory stage, and the
+    path and trajectory stages disjoint parts of the total (exact inequalities: each time is
+    a difference of the same clock's readings, so machine load cannot break them).
     """
     for name, result in default_plans.items():
         t = result.timing
         assert 0 < t['optimiser_s'] and 0 < t['check_s'], (name, t)
         assert t['optimiser_s'] + t['check_s'] <= t['trajectory_s'], (name, t)
-        assert t['path_s'] + t['trajectory_s'] == pytest.approx(t['total_s'], abs=1e-3)
+        assert t['path_s'] + t['trajectory_s'] <= t['total_s'], (name, t)
 
 
 def dense_violations(robot, result, obstacles, period=1e-4):

@@ -159,6 +159,25 @@ def section_variant(ctx):
     return out
 
 
+def _objective_ranges(ctx, objective=None):
+    """
+    Yield (row, Table 6.19 entry, constraint label, objective_range result) per row.
+
+    Over all symmetric intervals that keep the row's 15 peaks within 1 % at its published
+    duration, from both fits, without and with Eq. 5.55; ``objective`` None is
+    ``force_thesis_code`` (``objective_search.objective_range``).
+    """
+    v_min = ctx.robot.limits.velocity_min
+    extra = {} if objective is None else {'objective': objective}
+    for alg in ROWS:
+        ref = ta.TABLE_6_19[alg]
+        starts = [ctx.fit(alg, s)[0][:6] for s in (False, True)]
+        for label, limit in (('peaks within 1 %', None), ('+ Eq. 5.55', v_min)):
+            yield alg, ref, label, osr.objective_range(
+                ctx.robot, ctx.way, ta.thesis_matrix(ref), ref['time'], starts, v_min=limit,
+                **extra)
+
+
 def section_objective_range(ctx):
     out = ['Lowest and highest `force_thesis_code` over all symmetric intervals that keep the '
            "row's 15 kinematic peaks within 1 % at its published duration "
@@ -167,25 +186,19 @@ def section_objective_range(ctx):
            '| row | constraint | objective, thesis | lowest | highest | '
            'thesis in [lowest, highest]? |',
            '|---|---|---|---|---|---|']
-    v_min = ctx.robot.limits.velocity_min
-    for alg in ROWS:
-        ref = ta.TABLE_6_19[alg]
-        starts = [ctx.fit(alg, s)[0][:6] for s in (False, True)]
-        for label, limit in (('peaks within 1 %', None), ('+ Eq. 5.55', v_min)):
-            found = osr.objective_range(ctx.robot, ctx.way, ta.thesis_matrix(ref), ref['time'],
-                                        starts, v_min=limit)
-            cells = []
-            for key in ('min', 'max'):
-                if found[key] is None:
-                    cells.append('none found (SLSQP)')
-                    continue
-                value, h, worst = found[key]
-                cells.append(f'{value:.4g} ({100 * (value / ref["objective"] - 1):+.1f} %, '
-                             f'worst peak {100 * worst:.2f} %)')
-            inside = found['min'] is not None and found['max'] is not None and \
-                found['min'][0] <= ref['objective'] <= found['max'][0]
-            out.append(f'| {alg.upper()} | {label} | {ref["objective"]:.4g} | {cells[0]} | '
-                       f'{cells[1]} | {"yes" if inside else "no"} |')
+    for alg, ref, label, found in _objective_ranges(ctx):
+        cells = []
+        for key in ('min', 'max'):
+            if found[key] is None:
+                cells.append('none found (SLSQP)')
+                continue
+            value, h, worst = found[key]
+            cells.append(f'{value:.4g} ({100 * (value / ref["objective"] - 1):+.1f} %, '
+                         f'worst peak {100 * worst:.2f} %)')
+        inside = found['min'] is not None and found['max'] is not None and \
+            found['min'][0] <= ref['objective'] <= found['max'][0]
+        out.append(f'| {alg.upper()} | {label} | {ref["objective"]:.4g} | {cells[0]} | '
+                   f'{cells[1]} | {"yes" if inside else "no"} |')
     return out
 
 
@@ -369,23 +382,17 @@ def section_interval_mean(ctx):
             '(`objective_search.objective_range`, as in section "How far the peaks determine '
             'the objective"):', '',
             '| row | constraint | lowest | highest |', '|---|---|---|---|']
-    v_min = ctx.robot.limits.velocity_min
-    for alg in ROWS:
-        ref = ta.TABLE_6_19[alg]
-        starts = [ctx.fit(alg, s)[0][:6] for s in (False, True)]
-        for label, limit in (('peaks within 1 %', None), ('+ Eq. 5.55', v_min)):
-            found = osr.objective_range(ctx.robot, ctx.way, ta.thesis_matrix(ref), ref['time'],
-                                        starts, v_min=limit,
-                                        objective='force_thesis_code_intervals')
-            cells = ['none found (SLSQP)' if found[k] is None else
-                     f'{found[k][0]:.4g} ({100 * (found[k][0] / ref["objective"] - 1):+.2f} %)'
-                     for k in ('min', 'max')]
-            out.append(f'| {alg.upper()} | {label} | {cells[0]} | {cells[1]} |')
+    for alg, ref, label, found in _objective_ranges(ctx, 'force_thesis_code_intervals'):
+        cells = ['none found (SLSQP)' if found[k] is None else
+                 f'{found[k][0]:.4g} ({100 * (found[k][0] / ref["objective"] - 1):+.2f} %)'
+                 for k in ('min', 'max')]
+        out.append(f'| {alg.upper()} | {label} | {cells[0]} | {cells[1]} |')
     out += ['', "The variant's own optimum at each row's published duration (SLSQP over the six "
             'free intervals with Eq. 5.55, from the free fit and from uniform; '
             '`objective_search.optimal_shape`):', '',
             '| row | h1..h6 [s] | objective | vs thesis | worst kinematic peak vs thesis |',
             '|---|---|---|---|---|']
+    v_min = ctx.robot.limits.velocity_min
     for alg in ROWS:
         ref = ta.TABLE_6_19[alg]
         h_opt = osr.optimal_shape(ctx.robot, ctx.way, ctx.fit(alg)[0],

@@ -35,10 +35,10 @@ def run_demo(scenario='case1_cube', out='out', then_t5=True, log=print):
     from std_srvs.srv import Trigger
 
     from rpc_planning.core.io import scenarios as rpc_io
-    from rpc_planning.ros.node_main import SpinThread
     from rpc_planning.core.io.report import write_report
     from rpc_planning.core.model.robot import RpcRobot
     from rpc_planning.ros.mock_robot_node import MockRobotNode
+    from rpc_planning.ros.node_main import SpinThread
     from rpc_planning.ros.planner_node import LATCHED, PlannerNode
     from rpc_planning.ros.recorder_node import RecorderNode
     from geometry_msgs.msg import PoseArray

@@ -18,9 +18,9 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rpc_planning.ros.node_main import SpinThread
 from rpc_planning.ros.conversions import duration_to_seconds, obstacles_to_markers, \
     points_to_pose_array
+from rpc_planning.ros.node_main import SpinThread
 from rpc_planning.ros.planner_node import LATCHED
 from rpc_planning.testing import load_scenario, planner_process, rss_kib, wait_for
 

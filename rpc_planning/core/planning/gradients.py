@@ -354,19 +354,18 @@ def minimize(problem, bounds, rng, settings):
             derivatives, x0, first_stage, WARM_FTOL if warm is not None else 1e-10,
             abandon_above=None if converged_best is None else ABANDON_ABOVE * converged_best)
         iterations += nit
+        # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
         for cand in ((x, f, v), (x0, f0, v0)):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
         if not converged and first_stage < maxiter:
             unconverged.append((x, f, v))     # an abandoned end is above the best: dropped
             continue
-        # SLSQP may end worse than where it started (e.g. an infeasible step at its limit).
-        if _agrees(converged_best, f, v):
+        confirmed, converged_best = _converged_end(converged_best, f, v)
+        if confirmed:
             # Two starts ended feasible at the same optimum: a further start would find it
             # again (T5/T7: one start in three saved, the p95 of issue 15).
             break
-        if v <= 0 and (converged_best is None or f < converged_best):
-            converged_best = f
         if warm is not None:
             if best[2] <= 0:
                 # A replan's warm start sits next to its optimum (the old intervals, the
@@ -437,10 +436,18 @@ def minimize(problem, bounds, rng, settings):
                   detail=f'SLSQP from {len(starts)} start(s)')
 
 
-def _agrees(converged_best, f, v):
-    """Tell whether a feasible end f confirms the best converged feasible objective."""
-    return converged_best is not None and v <= 0 and \
-        abs(f - converged_best) <= AGREE * abs(converged_best)
+def _converged_end(converged_best, f, v):
+    """
+    Take a converged SLSQP end (objective f, violation v) into the best converged objective.
+
+    Returns (confirmed, best): confirmed when the end is feasible and agrees with the best so
+    far within :data:`AGREE`; best is the lowest converged feasible objective (None: none yet).
+    """
+    if v > 0:
+        return False, converged_best
+    if converged_best is None:
+        return False, f
+    return abs(f - converged_best) <= AGREE * abs(converged_best), min(converged_best, f)
 
 
 def _resume(derivatives, unconverged, best, converged_best, iterations_left, settings):
@@ -449,8 +456,8 @@ def _resume(derivatives, unconverged, best, converged_best, iterations_left, set
 
     An end at or above the best converged feasible objective is dropped: SLSQP from there
     zig-zags (T5) or descends to an optimum no better. The others, lowest first, resume for
-    ``iterations_left``; an end that confirms the best optimum (:func:`_agrees`) stops the
-    stage. Returns the best (x, f, violation) and the iterations spent.
+    ``iterations_left``; an end that confirms the best optimum (:func:`_converged_end`)
+    stops the stage. Returns the best (x, f, violation) and the iterations spent.
     """
     spent = 0
     for x, f, v in sorted(unconverged, key=lambda end: (end[2] > 0, end[1])):
@@ -462,10 +469,9 @@ def _resume(derivatives, unconverged, best, converged_best, iterations_left, set
         spent += nit
         if _better(f, v, best[1], best[2]):
             best = (x, f, v)
-        if _agrees(converged_best, f, v):
+        confirmed, converged_best = _converged_end(converged_best, f, v)
+        if confirmed:
             break
-        if v <= 0 and (converged_best is None or f < converged_best):
-            converged_best = f
     return best, spent
 
 
