@@ -7,6 +7,7 @@ and its figures are in docs/reliability.md.
 import os
 import sys
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'bench'))
@@ -52,3 +53,28 @@ def test_oracle_finds_penetration_between_points(robot):
     coarse.points[2].time_from_start = coarse.points[1].time_from_start
     assert any('not increasing' in p for p in
                fuzz_entry_points.check_published(coarse, robot, obstacles))
+
+
+def test_published_message_is_made_of_the_checked_points(robot):
+    """
+    The node sends the points the final check passed (``PlanResult.points``).
+
+    That is when they are on the message's grid; on another grid it evaluates the spline.
+    """
+    import copy
+    import dataclasses
+    from rpc_planning.core.planning.pipeline import plan
+    from rpc_planning.core.planning.verify import published_points
+    from rpc_planning.ros.conversions import trajectory_message
+    result = plan(fuzz_entry_points.load('case1_cube'), robot)
+    assert result.ok and result.points is not None
+    np.testing.assert_array_equal(result.points.positions, result.trajectory['positions'])
+    # Marked points: used as given on their own grid ...
+    marked = dataclasses.replace(copy.deepcopy(result.points),
+                                 positions=result.points.positions + 1.0)
+    msg = trajectory_message(robot, result.spline, 0.01, points=marked)
+    np.testing.assert_array_equal([p.positions for p in msg.points], marked.positions)
+    # ... and not on another grid (sample_period 0.02), where the spline is evaluated.
+    msg = trajectory_message(robot, result.spline, 0.02, points=marked)
+    fresh = published_points(robot, result.spline, 0.02)
+    np.testing.assert_array_equal([p.positions for p in msg.points], fresh.positions)

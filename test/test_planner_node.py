@@ -54,6 +54,41 @@ def test_plan_service_with_topics(harness, robot):
     check_against_scenario(robot, scenario, harness.trajectories[-1])
 
 
+def test_plan_answers_before_the_visualisation_and_the_brake_table_waits(harness, robot,
+                                                                          monkeypatch):
+    # ~/plan answers once the trajectory and the report are out; the path and markers come
+    # after, and the brake table of the new trajectory waits until the job has ended (it
+    # used to run beside the next plan and slow it up to 2x).
+    import threading
+    from rpc_planning.core.planning import braking
+    node = harness.nodes[0]
+    release, brakes = threading.Event(), []
+    shortest = braking.shortest_brake
+
+    def counted(*args, **kwargs):
+        brakes.append(node.queue.idle.is_set())
+        return shortest(*args, **kwargs)
+    # The tables of earlier tests' trajectories end first (done, or replaced: they stop).
+    assert wait_for(lambda: node.executing is None or node.executing.brakes is not None)
+    visualise = node._publish_visualisation
+    monkeypatch.setattr(braking, 'shortest_brake', counted)
+    monkeypatch.setattr(node, '_publish_visualisation',
+                        lambda *args: (release.wait(60), visualise(*args)))
+    publish_scene(harness, load_scenario('case1_cube'), node)
+    count = len(harness.trajectories)
+    try:
+        response = harness.call(harness.plan_client)
+        assert response.success
+        assert wait_for(lambda: len(harness.trajectories) > count)
+        executing = node.executing
+        # The job is held in its visualisation: answered, and no brake grid point yet.
+        assert not release.is_set() and brakes == [] and not node.queue.idle.is_set()
+    finally:
+        release.set()
+    assert wait_for(lambda: executing.brakes is not None)
+    assert len(brakes) == len(executing.brakes.taus) and all(brakes)
+
+
 def test_plan_request_json_with_request_id(harness, robot):
     scenario = load_scenario('case2_sphere')
     scenario['request_id'] = 'json-1'

@@ -250,7 +250,9 @@ def test_plan_queue_bounded_and_cancellable():
         job.done.set()
     queue = PlanQueue(run, workers=1, max_pending=2)
     jobs = {name: Job(name) for name in 'abcd'}
+    assert queue.idle.is_set()
     assert queue.submit(jobs['a'], 'a')
+    assert not queue.idle.is_set()                     # busy from the submit on
     assert wait_for(lambda: ran == ['a'])
     assert queue.submit(jobs['b'], 'b') and queue.submit(jobs['c'], 'c')
     assert not queue.submit(jobs['d'], 'd')            # full: refused, not queued
@@ -258,9 +260,11 @@ def test_plan_queue_bounded_and_cancellable():
     newer = Job('b2')
     jobs['c'].cancel.set()                             # a cancelled job frees its place
     assert queue.submit(newer, 'b') and jobs['b'].cancel.is_set()   # same key: stale cancelled
+    assert not queue.idle.is_set()
     release.set()
     assert wait_for(lambda: newer.done.is_set())
     assert ran == ['a', 'b', 'c', 'b2']                # run() sees the cancel flags
+    assert wait_for(queue.idle.is_set)                 # idle again once the last one ran
     # A queued job can be taken out before it starts (the node reports it CANCELED at once);
     # a running one cannot.
     release.clear()
@@ -270,7 +274,9 @@ def test_plan_queue_bounded_and_cancellable():
     assert queue.submit(queued, 'e')
     assert queue.withdraw(queued) and queue.find('e') is None
     assert not queue.withdraw(queued) and not queue.withdraw(first)
+    assert not queue.idle.is_set()                     # 'a' still runs
     release.set()
     assert wait_for(lambda: first.done.is_set())
     assert ran == ['a']                                # the withdrawn job never ran
+    assert wait_for(queue.idle.is_set)
     queue.close()

@@ -12,7 +12,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from rpc_planning.core.errors import InvalidInputError
 from rpc_planning.core.model.rotations import quaternion_to_matrix
-from rpc_planning.core.planning.verify import published_points
+from rpc_planning.core.planning.verify import published_points, sample_times
 
 BASE_FRAME = 'rpc_base'
 ORIENTATION_TOLERANCE = 1e-6   # |x|, |y|, |z| of a unit quaternion read as the identity
@@ -154,15 +154,18 @@ def pose_array_to_waypoints(msg, robot, default_tool_angles):
     return {'joint': joints}
 
 
-def trajectory_message(robot, spline, sample_period, stamp=None):
+def trajectory_message(robot, spline, sample_period, stamp=None, points=None):
     """
     JointTrajectory of a planned spline on the one grid (core.planning.verify).
 
     The points are :func:`verify.published_points`, the same samples the final check and the
     report use: ``time_from_start`` strictly increases, the last point is the end of the
-    motion at rest.
+    motion at rest. ``points``: those samples as the final check had them
+    (``PlanResult.points``); used when they are on this grid, evaluated again otherwise.
     """
-    points = published_points(robot, spline, sample_period)
+    if points is None or not np.array_equal(
+            points.t, sample_times(float(spline.duration[0]), float(sample_period))):
+        points = published_points(robot, spline, sample_period)
     msg = JointTrajectory()
     msg.header.frame_id = BASE_FRAME
     if stamp is not None:

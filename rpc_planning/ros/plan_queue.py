@@ -36,7 +36,8 @@ class PlanJob:
         self.key = None
         self.queued_at = self.started_at = None   # set by PlanQueue
         self.cancel = threading.Event()
-        self.done = threading.Event()
+        self.answered = threading.Event()   # result, trajectory and report are out (~/plan)
+        self.done = threading.Event()       # and the visualisation too: the worker is free
         self.result = None
 
 
@@ -63,6 +64,11 @@ class PlanQueue:
         self._pending = collections.deque()
         self.jobs = {}                         # key -> newest job (queued or running)
         self._closed = False
+        self._running = 0
+        #: Set while no job is queued or running: background work that must not slow a
+        #: plan (the brake tables of replanning.py) waits for it.
+        self.idle = threading.Event()
+        self.idle.set()
         self._threads = [threading.Thread(target=self._work, daemon=True,
                                           name=f'rpc_planner_worker_{i}')
                          for i in range(int(workers))]
@@ -82,6 +88,7 @@ class PlanQueue:
             job.queued_at = time.monotonic()
             self.jobs[key] = job
             self._pending.append(job)
+            self.idle.clear()
             self._ready.notify()
         return True
 
@@ -102,6 +109,7 @@ class PlanQueue:
             self._pending.remove(job)
             if self.jobs.get(job.key) is job:
                 del self.jobs[job.key]
+            self._update_idle()
             return True
 
     def finished(self, job):
@@ -115,6 +123,12 @@ class PlanQueue:
             for job in self._pending:
                 job.cancel.set()
             self._ready.notify_all()
+        self.idle.set()   # nothing will run any more: nobody waits for it
+
+    def _update_idle(self):
+        # Under self._lock.
+        if not self._pending and not self._running:
+            self.idle.set()
 
     def _work(self):
         while True:
@@ -124,5 +138,11 @@ class PlanQueue:
                 if self._closed and not self._pending:
                     return
                 job = self._pending.popleft()
+                self._running += 1
             job.started_at = time.monotonic()
-            self._run(job)
+            try:
+                self._run(job)
+            finally:
+                with self._lock:
+                    self._running -= 1
+                    self._update_idle()

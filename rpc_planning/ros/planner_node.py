@@ -251,7 +251,7 @@ class PlannerNode(ReplanningMixin, Node):
             response.success = False
             response.message = json.dumps(_summary(self._queue_full_report(None)))
             return response
-        job.done.wait()
+        job.answered.wait()   # the trajectory and the report are out (_run)
         report = job.result.report(dense=False)
         response.success = job.result.ok
         response.message = json.dumps(_summary(report))
@@ -377,6 +377,7 @@ class PlannerNode(ReplanningMixin, Node):
             self._publish_report(PlanResult(Status.PLANNING_FAILED, f'publishing failed: '
                                             f'{exc!r}', request_id=result.request_id).report())
         finally:
+            job.answered.set()
             job.done.set()
             self.queue.finished(job)
 

@@ -27,6 +27,10 @@ REST_ATTEMPTS = 3   # plans from rest tried (each with the next seed) before the
 RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED, Status.TIMED_OUT)
 
 
+class _Superseded(Exception):
+    """A background brake table's trajectory was replaced before the table was done."""
+
+
 class ReplanningMixin:
     """
     The replanning half of ``PlannerNode``: a mixin, not a node of its own.
@@ -339,7 +343,8 @@ class ReplanningMixin:
             return   # its report comes with the next attempt
         msg = None
         if result.ok and result.spline is not None and job.publish:
-            msg = self._message(result.spline, job.request)   # before the deadline check
+            msg = self._message(result.spline, job.request,   # before the deadline check
+                                points=result.points)
         if job.kind == 'route' and (not result.ok or self.now_ns() > job.deadline_ns):
             # No route on the wire in time: the stop already sent brings the robot to rest.
             if result.ok or result.status is Status.CANCELED:
@@ -362,21 +367,30 @@ class ReplanningMixin:
             report['start_time_ns'] = int(start_ns)
             if replan:
                 report['replan']['stamp_ns'] = int(start_ns)
-            stamp = self.get_clock().now().to_msg()
-            points = np.asarray(result.path['points']) if result.path else None
-            self.path_pub.publish(conv.path_message(points if points is not None else [], stamp))
-            obstacles = [obstacle_from_dict(o, i)
-                         for i, o in enumerate(job.request.get('obstacles', []))]
-            regions = []
-            for obs in obstacles:
-                try:
-                    regions.append(make_region(obs))
-                except ValueError:
-                    pass
-            trace = self.robot.tool_position(np.asarray(result.trajectory['positions'])[::5])
-            self.markers_pub.publish(conv.planning_markers(obstacles, regions, points, trace,
-                                                           stamp))
+            # The trajectory and the report first: ~/plan answers when they are out
+            # (job.answered); the path and the markers are for people looking (RViz).
+            self._publish_report(report)
+            job.answered.set()
+            self._publish_visualisation(job, result)
+            return
         self._publish_report(report)
+
+    def _publish_visualisation(self, job, result):
+        """Publish the planned path (``~/path``) and the planning markers (``~/markers``)."""
+        stamp = self.get_clock().now().to_msg()
+        points = np.asarray(result.path['points']) if result.path else None
+        self.path_pub.publish(conv.path_message(points if points is not None else [], stamp))
+        obstacles = [obstacle_from_dict(o, i)
+                     for i, o in enumerate(job.request.get('obstacles', []))]
+        regions = []
+        for obs in obstacles:
+            try:
+                regions.append(make_region(obs))
+            except ValueError:
+                pass
+        trace = self.robot.tool_position(np.asarray(result.trajectory['positions'])[::5])
+        self.markers_pub.publish(conv.planning_markers(obstacles, regions, points, trace,
+                                                       stamp))
 
     def _send(self, trajectory, stamp_ns, request, kind, base=None, rest_q=None,
               brake_at=None, msg=None, checked=None):
@@ -410,12 +424,22 @@ class ReplanningMixin:
         return stamp_ns
 
     def _brake_table(self, executing):
+        def pause():
+            # Before each grid point: yield to a reaction in progress and to plans (the
+            # queue's idle; a ~/plan right after another ran up to 2x slower beside the
+            # previous one's table), and stop once another trajectory has replaced this one.
+            while not (self.reaction_done.wait(1.0) and self.queue.idle.wait(1.0)):
+                if self.executing is not executing:
+                    raise _Superseded()
+            if self.executing is not executing:
+                raise _Superseded()
         try:
-            executing.brakes = BrakeTable(self.robot, executing.trajectory,
-                                          pause=lambda: self.reaction_done.wait(1.0))
+            executing.brakes = BrakeTable(self.robot, executing.trajectory, pause=pause)
+        except _Superseded:
+            pass                   # nothing reads the brake table of a replaced trajectory
         except Exception as exc:   # the exact search still works without the table
             self.get_logger().warning(f'brake table failed: {exc!r}')
 
-    def _message(self, trajectory, request):
+    def _message(self, trajectory, request, points=None):
         period = float(request['options'].get('sample_period', 0.01))
-        return conv.trajectory_message(self.robot, trajectory, period)
+        return conv.trajectory_message(self.robot, trajectory, period, points=points)

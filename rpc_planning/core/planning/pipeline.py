@@ -460,7 +460,7 @@ def _finish(context, evaluator, h, result, timing, algorithm, problem=None,
     else:
         planned = context.result(Status.OK, 'trajectory planned',
                                  options=context.options_dict(), **common)
-    planned.spline = spline
+    planned.spline, planned.points = spline, pts
     # The trajectory stage's time includes the final check and its repairs (and, after via
     # points, the earlier rounds).
     now = time.perf_counter()

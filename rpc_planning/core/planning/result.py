@@ -70,6 +70,9 @@ class PlanResult:
     min_clearance_m: Optional[float] = None
     spline: Any = None
     failure: Optional[Failure] = None
+    #: The published points the final check passed (verify.PublishedTrajectory): what the
+    #: node sends, so what is checked is what is published by identity.
+    points: Any = None
 
     def __post_init__(self):
         if self.failure is None and self.status is not Status.OK:
