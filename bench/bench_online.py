@@ -10,7 +10,8 @@ Sections (markdown tables on stdout):
 2. objective ratio to the multi-start best: on the default's own joint waypoints, the best OK
    objective of the default, PSO (same path), hybrid and 'gradient' with 10 starts;
 3. replan latency: splice at 30 % of the motion, every obstacle moved by 1 cm; warm
-   (``warm_start``) and cold 'gradient', and cold PSO (today's replan);
+   (``warm_start``) and cold 'gradient', and cold PSO (today's replan); and the replan the
+   node makes, a new sphere on the motion still ahead (:func:`blocked_case`);
 4. first plan after a cold start: fresh processes (import, warm-up if the algorithm's node
    does it, first and fifth plan of case2_cylinder);
 5. ``~/plan`` round trip through the node (``--ros``), 3 calls per Table 6.1 scene.
@@ -151,6 +152,28 @@ def replan_case(robot, request, first):
     return moved, start_state, warm
 
 
+def blocked_case(robot, request, first):
+    """
+    Build a replan the node makes: a 2 cm sphere on the tool's path at 60 % of the motion.
+
+    The splice is at 30 % as in :func:`replan_case`; the remaining motion hits the sphere, so
+    the old trajectory cannot be kept. Returns (request, start_state, warm) or None for
+    joint-space requests (their waypoints are fixed).
+    """
+    if 'joint' in request['waypoints']:
+        return None
+    duration = first.trajectory['motion_time_s']
+    splice = 0.3 * duration
+    states = first.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
+    q_ahead = first.spline.evaluate(np.array([[0.6 * duration]]), 0)[0, 0, 0]
+    blocked = copy.deepcopy(request)
+    blocked['obstacles'] = list(blocked.get('obstacles', [])) + [
+        {'id': 'blocking', 'type': 'sphere', 'radius': 0.02,
+         'position': robot.tool_position(q_ahead).tolist()}]
+    return blocked, {'q': states[0], 'derivatives': states[1:4]}, \
+        warm_start_from(first, splice)
+
+
 def keep_check(robot, moved, first):
     """
     Time the planner node's first answer to a changed obstacle set (ros/replanning.py).
@@ -288,6 +311,19 @@ def main():
                 # (request handling, the path reuse check, the report).
                 row.update(warm_opt_t=hot.timing['optimiser_s'],
                            warm_check_t=hot.timing['check_s'])
+            blocked = blocked_case(robot, scene, new)
+            if blocked is not None:
+                request, state, warm = blocked
+                b_cold_t, b_cold = timed(robot, with_algorithm(request, None),
+                                         start_state=state)
+                b_warm_t, b_warm = timed(robot, with_algorithm(request, None),
+                                         start_state=state, warm_start=warm)
+                if b_cold.ok and b_warm.ok:
+                    row.update(blocked_cold_t=b_cold_t, blocked_warm_t=b_warm_t,
+                               blocked_ratio=b_warm.objective['value']
+                               / b_cold.objective['value'],
+                               blocked_reused=bool(b_warm.path.get('reused')))
+                row.update(blocked_ok=(b_cold.ok, b_warm.ok))
             row.update(cold_t=cold_t, warm_t=warm_t, pso_replan_t=pso_t, cold_ok=cold.ok,
                        warm_ok=hot.ok, pso_replan_ok=pso.ok,
                        warm_ratio=hot.objective['value'] / cold.objective['value']
@@ -364,6 +400,26 @@ def main():
         print(f'| {label} ({len(chosen)}) | {np.median(warm):.1f} | {np.median(opt):.1f} | '
               f'{np.median(check):.1f} | {np.median(warm - opt - check):.1f} | '
               f'{np.median(cold / warm):.1f}x | {np.median(cold / (warm - opt)):.1f}x |')
+    print('\nA replan the node makes: a 2 cm sphere on the tool path at 60 % of the motion '
+          '(Cartesian scenes). The old path and times are kept only when the motion still '
+          'ahead clears the new obstacles (warm.reuse_path), so the warm replan plans like '
+          'the cold one.\n')
+    print('| scenes | cold median [ms] | warm median [ms] | cold / warm (median) | '
+          'warm objective / cold (max) | path reused | OK cold, warm |')
+    print('|---|---|---|---|---|---|---|')
+    for label, sel in GROUPS:
+        tried = [r for r in rows if sel(r) and 'blocked_ok' in r]
+        chosen = [r for r in tried if 'blocked_cold_t' in r]
+        if not chosen:
+            continue
+        cold = milliseconds(chosen, 'blocked_cold_t')
+        warm = milliseconds(chosen, 'blocked_warm_t')
+        print(f'| {label} ({len(tried)}) | {np.median(cold):.1f} | {np.median(warm):.1f} | '
+              f'{np.median(cold / warm):.2f}x | '
+              f'{max(r["blocked_ratio"] for r in chosen):.4f} | '
+              f'{sum(r["blocked_reused"] for r in chosen)} | '
+              f'{sum(r["blocked_ok"][0] for r in tried)}, '
+              f'{sum(r["blocked_ok"][1] for r in tried)} |')
     print("\nThe same replans in CPU time (robust to a loaded machine), and the node's first "
           'answer: the remaining trajectory checked against the moved obstacles (kept when it '
           'keeps replan_clearance; only then is no replan needed).\n')

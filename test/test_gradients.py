@@ -306,6 +306,82 @@ def test_path_is_not_reused_through_a_new_obstacle(robot, default_plans):
         assert result.min_clearance_m > 0
 
 
+def test_warm_replan_blocked_on_the_remaining_motion_is_the_cold_replan(robot,
+                                                                         default_plans):
+    """
+    Check that a warm start is dropped when a new obstacle blocks the motion still ahead.
+
+    A 2 cm sphere on the tool's path at 60 % of case1_cube's motion: the path polyline
+    clears it, the spline through it does not. The old path and the old times are not
+    reused, and the warm replan is the cold replan (same objective): kept on the old path
+    it ended at 2.44x that objective (issue 15).
+    """
+    first = default_plans['case1_cube']
+    duration = first.trajectory['motion_time_s']
+    splice = 0.3 * duration
+    states = first.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
+    start_state = {'q': states[0], 'derivatives': states[1:4]}
+    q_ahead = first.spline.evaluate(np.array([[0.6 * duration]]), 0)[0, 0, 0]
+    request = scenario('case1_cube')
+    request['obstacles'].append({'id': 'new', 'type': 'sphere', 'radius': 0.02,
+                                 'position': robot.tool_position(q_ahead).tolist()})
+    warm = warm_start_from(first, splice)
+    collision = CollisionModel(robot, [obstacle_from_dict(o, i)
+                                       for i, o in enumerate(request['obstacles'])])
+    points = np.asarray(first.path['points'])
+    without_motion = {k: v for k, v in warm.items() if k != 'remaining'}
+    assert reuse_path(robot, collision, without_motion, states[0], points[-1]) is not None
+    assert reuse_path(robot, collision, warm, states[0], points[-1]) is None
+    hot = plan(copy.deepcopy(request), robot, start_state=start_state, warm_start=warm)
+    cold = plan(copy.deepcopy(request), robot, start_state=start_state)
+    assert hot.ok and cold.ok, (hot.message, cold.message)
+    assert not hot.path.get('reused')
+    assert hot.objective['value'] == pytest.approx(cold.objective['value'], rel=1e-9)
+    assert hot.min_clearance_m > 0
+
+
+def test_an_infeasible_warm_start_of_a_replan_gives_way_to_the_cold_starts(robot,
+                                                                           default_plans):
+    """
+    Check ``warm_if_feasible``: a replan's warm start that violates the problem is dropped.
+
+    T5's intervals at their lower bounds (every joint at its velocity limit somewhere, the
+    acceleration far over): with ``warm_if_feasible`` the run is the cold multi-start's to
+    the last digit; without it (a repair's warm start) it starts there and ends elsewhere.
+    """
+    from rpc_planning.core.planning import optim
+    q = np.asarray(default_plans['t5'].path['joint'])
+    evaluator = TrajectoryEvaluator(robot, q)
+    problem = LogScaledProblem(evaluator.problem(), evaluator.interval_bounds())
+    lower, upper = problem.bounds
+    derivatives = gradients.DerivativeProblem(problem, lower, upper)
+    assert derivatives.margins(np.asarray(lower, float)[None])[1].max() > 0   # infeasible
+
+    def run(**extra):
+        return gradients.minimize(problem, problem.bounds, np.random.default_rng(3),
+                                  optim.settings_for('gradient', **extra))
+    cold = run()
+    dropped = run(warm_start=np.asarray(lower, float), warm_if_feasible=True)
+    kept = run(warm_start=np.asarray(lower, float))
+    assert dropped.feasible and np.array_equal(dropped.x, cold.x)
+    assert dropped.iterations == cold.iterations
+    assert kept.iterations != cold.iterations
+
+
+def test_on_old_path(default_plans):
+    """The old times are the old motion only on the splice state + consecutive old waypoints."""
+    from rpc_planning.core.planning.warm import on_old_path
+    first = default_plans['case1_cube']
+    warm = warm_start_from(first, 0.3 * first.trajectory['motion_time_s'])
+    old = warm['waypoints']
+    start = 0.5 * (old[0] + old[1])
+    assert on_old_path(warm, np.vstack((start, old[1:])))
+    assert on_old_path(warm, np.vstack((start, old[2:])))
+    assert not on_old_path(warm, np.vstack((start, old[1:][::-1])))      # not consecutive
+    assert not on_old_path(warm, np.vstack((start, old[1] + 1e-3, old[2:])))   # a new point
+    assert not on_old_path(warm, start[None])
+
+
 def test_pruned_clearance_is_exact(robot):
     """
     Check that the pruned clearance is exact.

@@ -336,6 +336,9 @@ def minimize(problem, bounds, rng, settings):
     derivatives = DerivativeProblem(problem, lower, upper)
     maxiter = int(settings.maxiter or MAXITER)
     warm = settings.warm_start
+    if warm is not None and settings.warm_if_feasible and \
+            derivatives.margins(np.clip(np.asarray(warm, float), lower, upper)[None])[1].max() > 0:
+        warm = None    # the old times violate this problem: the cold multi-start instead
     if warm is not None:
         starts = np.clip(np.asarray(warm, float), lower, upper)[None]
     else:

@@ -310,9 +310,13 @@ def _optimise(context, inflate):
     if name == 'gradient':
         # It searches its own starts with the compiled kernel; a replan starts from the
         # executing plan's times.
-        if context.warm_start is not None:
+        # Only on the old path: on a new one the old times are a guess, and one SLSQP run from
+        # it ended at up to 1.7x the objective of the cold starts (issue 15).
+        if context.warm_start is not None and warm.on_old_path(context.warm_start,
+                                                               context.waypoints):
             h_warm = warm.initial_intervals(context.warm_start, context.waypoints)
-            extra['warm_start'] = problem.to_unit(np.clip(h_warm, bounds[0], bounds[1]))
+            extra.update(warm_start=problem.to_unit(np.clip(h_warm, bounds[0], bounds[1])),
+                         warm_if_feasible=True)
     else:
         # Seed every method with the best feasible point of the uniform time-scaling ray
         # between the lateral bounds (24 evaluations): the metaheuristics keep it as one

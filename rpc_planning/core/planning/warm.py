@@ -44,6 +44,13 @@ def warm_start_from(result, splice_s=0.0):
     points = np.asarray((report.get('path') or {}).get('points', []), float)
     if points.shape == (len(warm['waypoints']), 3):
         warm['points'] = points
+    t = np.asarray(trajectory.get('t', []), float)
+    positions = np.asarray(trajectory.get('positions', []), float)
+    if t.size and positions.shape == (t.size, warm['waypoints'].shape[1]):
+        # The published points still ahead: the old motion from the splice on, which the
+        # warm start reproduces (reuse_path checks it against the new obstacles).
+        ahead = t >= float(splice_s) - 1e-9
+        warm['remaining'] = positions[ahead]
     return warm
 
 
@@ -58,9 +65,13 @@ def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21):
     """
     Reuse the old path's remaining joint waypoints from ``start_q``, or return None.
 
-    None when the old path ends elsewhere than ``goal`` (tool-tip point, m) or when any
+    None when the old path ends elsewhere than ``goal`` (tool-tip point, m), when any
     remaining point or segment (tool-tip line and joint-space line, as in
-    ``path.segment_clearance``) touches an obstacle, leaves the workspace or a joint limit.
+    ``path.segment_clearance``) touches an obstacle, leaves the workspace or a joint limit,
+    or when the old motion's published points still ahead (``warm['remaining']``) touch an
+    obstacle: the polyline can clear an obstacle the spline through it hits, and a replan
+    kept on that path then took up to 6 s for up to 3.8x the objective of a plan from
+    scratch (a sphere put on the remaining motion, 39 scenes; issue 15).
 
     Returns
     -------
@@ -87,9 +98,33 @@ def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21):
     if not robot.within_limits(q_line).all():
         return None
     q_joint = (q_way[:-1, None] + s * (q_way[1:, None] - q_way[:-1, None])).reshape(-1, 5)
-    if collision.min_clearance(np.concatenate((q_line, q_joint)), threshold=0.0) < 0:
+    remaining = warm.get('remaining', np.empty((0, 5)))
+    if collision.min_clearance(np.concatenate((q_line, q_joint, remaining)),
+                               threshold=0.0) < 0:
         return None
     return points, q_way
+
+
+def _old_indices(warm, q_way):
+    """Index of each waypoint of ``q_way`` (n_wp, 5) among the old ones, -1 if new."""
+    old = warm['waypoints']
+    index = np.full(len(q_way), -1)
+    for i, q in enumerate(q_way[1:], start=1):
+        match = np.flatnonzero(np.all(np.abs(old - q) <= 1e-9, axis=1))
+        if match.size:
+            index[i] = match[0]
+    return index
+
+
+def on_old_path(warm, q_way):
+    """
+    Tell whether ``q_way`` (n_wp, 5) is the splice state, then consecutive old waypoints.
+
+    Then the old times are the old motion itself (:func:`initial_intervals`), a start next
+    to the optimum; on a new path they are only a guess.
+    """
+    index = _old_indices(warm, np.asarray(q_way, float))[1:]
+    return bool(index.size) and bool(np.all(index >= 0)) and bool(np.all(np.diff(index) == 1))
 
 
 def initial_intervals(warm, q_way):
@@ -105,11 +140,7 @@ def initial_intervals(warm, q_way):
     times, old = warm['waypoint_times'], warm['waypoints']
     splice = warm['splice_s']
     q_way = np.asarray(q_way, float)
-    index = np.full(len(q_way), -1)
-    for i, q in enumerate(q_way[1:], start=1):
-        match = np.flatnonzero(np.all(np.abs(old - q) <= 1e-9, axis=1))
-        if match.size:
-            index[i] = match[0]
+    index = _old_indices(warm, q_way)
     old_gap = np.max(np.abs(np.diff(old, axis=0)), axis=1)
     pace = float(np.median(np.diff(times) / np.maximum(old_gap, 1e-9)))
     h = np.max(np.abs(np.diff(q_way, axis=0)), axis=1) * pace
