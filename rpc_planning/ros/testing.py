@@ -6,6 +6,7 @@ The ROS-free helpers (key points, scenario loader, ``wait_for`` ...) are in
 """
 import json
 import os
+import threading
 import time
 
 import numpy as np
@@ -95,7 +96,11 @@ class Harness:
     def call(self, client, timeout=60.0):
         assert client.wait_for_service(timeout_sec=20.0)
         future = client.call_async(Trigger.Request())
-        assert wait_for(future.done, timeout), 'service call timed out'
+        # Woken by the response itself: polling added up to its step (20 ms) to every call
+        # and to the round trip bench_online measures.
+        answered = threading.Event()
+        future.add_done_callback(lambda _: answered.set())
+        assert answered.wait(timeout) or future.done(), 'service call timed out'
         return future.result()
 
     def call_async(self, client):
