@@ -266,44 +266,6 @@ def cube_d1_combinations():
 # 6.9 (``reconstruct_paraboloid_rows``, docs/reproduction.md "The sphere and cube paraboloid").
 THESIS_PARABOLOID = {'sphere': (7.0, 7.0), 'cube': (7.0, 11.0)}
 
-# Tables 6.8 and 6.9, sphere and cube rows of the PSO and GA columns: per step (objective,
-# "R^2" = step length, d1, d2) [cm], as printed (the FMA columns: thesis_data.TABLE_PATH_FMA).
-# Table 6.9's GA cube objective at step 3, 11.5121, is kept as printed: every other row fits
-# the reconstruction to 1e-4 cm, this one only as 12.5121 (a misprinted digit).
-TABLE_PATH_PARABOLOID = {
-(1, 'cube', 'pso'): [(34.08216, 10.100078, 1.134963, 11.134983),
- (24.53634, 10.1, 4.451509, 14.451527),
- (14.44998, 10.1, 10.8569, 20.856907),
- (4.350074, 10.099991, 17.784955, 31.674002)],
-(1, 'cube', 'ga'): [(34.0934, 10.100016, 1.019745, 11.019754),
- (24.5792, 10.100001, 4.265708, 14.265725),
- (14.4941, 10.100024, 10.752402, 20.755891),
- (4.3999, 10.100001, 17.604364, 31.725525)],
-(1, 'sphere', 'pso'): [(35.58808, 10.100048, 0.000742, 10.0008),
- (26.93568, 10.100167, 0.690543, 10.690661),
- (16.83562, 10.100012, 6.640042, 18.337287),
- (6.73586, 10.099976, 12.529257, 30.536539)],
-(1, 'sphere', 'ga'): [(35.588, 10.100266, 1.5e-05, 10.000023),
- (26.9192, 10.099999, 0.517815, 10.517828),
- (16.8354, 10.10001, 6.279379, 18.176919),
- (6.7361, 10.099999, 12.458753, 30.386515)],
-(2, 'cube', 'pso'): [(31.57304, 10.1001, 7.032306, 17.03253),
- (22.55778, 10.100054, 4.48811, 14.488135),
- (12.49308, 10.099994, 6.376829, 16.376927),
- (2.393097, 10.100003, 9.208457, 22.670024)],
-(2, 'cube', 'ga'): [(31.5787, 10.100016, 7.181349, 17.18135),
- (22.577, 10.099998, 4.550138, 14.550155),
- (11.5121, 10.100024, 6.401017, 16.401028),
- (2.4126, 10.100003, 9.232009, 22.629942)],
-(2, 'sphere', 'pso'): [(31.02152, 10.1, 4.437653, 14.437697),
- (22.82884, 10.100009, 0.302583, 10.302584),
- (12.72897, 10.099923, 2.638295, 13.916404),
- (2.628998, 10.099996, 5.027833, 22.169599)],
-(2, 'sphere', 'ga'): [(31.0639, 10.099922, 5.123569, 15.123648),
- (23.0702, 10.100027, 0.889584, 10.889735),
- (12.9703, 10.1, 2.920177, 14.307398),
- (2.871, 10.1, 4.983077, 22.112398)],
-}
 Z_TERMS = ('signed', 'abs', 'euclidean')
 
 
@@ -444,7 +406,7 @@ def fit_case3_paraboloid(rows, centre=CENTRE):
 
 def paraboloid_rows(obstacle):
     """Return the sphere or cube rows of Tables 6.8 and 6.9, {(case, algorithm): rows}."""
-    from thesis_data import TABLE_PATH_FMA
+    from thesis_data import TABLE_PATH_FMA, TABLE_PATH_PARABOLOID
     return {(case, alg): (TABLE_PATH_FMA[f'case{case}_{obstacle}'] if alg == 'fma'
                           else TABLE_PATH_PARABOLOID[(case, obstacle, alg)])
             for case in (1, 2) for alg in ('fma', 'pso', 'ga')}

@@ -25,8 +25,10 @@ def _case_table(ctx, case):
     out = ['Per step, FMA, seed 0, in cm: the thesis (objective / step length, printed "R²" / '
            'd1 / d2) against ours. "ours, thesis convention" converts our objective to the '
            "thesis' convention of Table 6.10 (+1 cm, steps of 10.1 cm: ours + 1 − 0.1 k at "
-           'step k) and gives d1 of our point in the 3D-axis convention that reproduces Table '
-           "6.10's sphere d1 (section \"d1 and d2\"; spheres and cubes only).", '',
+           "step k) and gives d1 of our point in the thesis' own convention "
+           '(`path_analysis.thesis_distances` with `THESIS_PARABOLOID`: vertex 7 cm, tangent '
+           'sphere 7 cm for the sphere and 11 cm for the cube; section "The sphere and cube '
+           'paraboloid"; spheres and cubes only).', '',
            '| obstacle | step | thesis | ours | ours, thesis convention: objective, d1 | '
            'objective difference, converted |', '|---|---|---|---|---|---|']
     for obstacle in OBSTACLES:
@@ -41,8 +43,9 @@ def _case_table(ctx, case):
             converted = 100 * s['objective'] + 1.0 - 0.1 * (i + 1)
             d1 = ''
             if obstacle != 'cylinder':
-                d1_3d = pa.directrix_focus(points[i:i + 1], pa.CENTRE, pa.RADII[obstacle])[0]
-                d1 = f', {abs(float(d1_3d[0])):.2f}'
+                d1_thesis = pa.thesis_distances(points[i:i + 1], pa.CENTRE,
+                                                *pa.THESIS_PARABOLOID[obstacle])[0]
+                d1 = f', {float(d1_thesis[0]):.2f}'
             out.append(f'| {obstacle} | {i + 1} | ' + ' / '.join(f'{v:.2f}' for v in ref)
                        + ' | ' + ' / '.join(f'{100 * s[k]:.2f}' for k in (
                            'objective', 'step_length', 'd1', 'd2'))
@@ -188,7 +191,7 @@ def section_cylinder(ctx):
            'convention leaves a residual. Worst |residual| over the four steps [cm]:', '',
            '| case | algorithm | 2D (horizontal plane, Eq. 4.7): step, objective, d1, d2 | '
            '3D (distances to the directrix line and the focus at z = 36.3) | '
-           'reconstructed points (2D) x, y, z |', '|---|---|---|---|---|']
+           'reconstructed points (2D) x, y |', '|---|---|---|---|---|']
     for (case, alg), rows in TABLE_PATH_CYLINDER.items():
         start, goal = CASE_START_GOAL[case]
         cells = []
@@ -198,7 +201,10 @@ def section_cylinder(ctx):
                     u, par['y_directrix'], par['y_focus'], z))
             cells.append(fmt(np.abs(res).max(axis=0), 2))
             if height is None:
-                pts = '; '.join(fmt(u, 4) for u in points)
+                # z only enters through the step and the objective, nearly symmetrically
+                # about the line's height: its least-squares value moved by 0.1 cm from one
+                # run to the next (BLAS threads), so it is not printed.
+                pts = '; '.join(fmt(u[:2], 4) for u in points)
         out.append(f'| {case} | {alg.upper()} | {cells[0]} | {cells[1]} | {pts} |')
     lengths = pa.scene_lengths()
     hits = {name: pa.formula_hits(value, lengths) for name, value in
