@@ -456,3 +456,38 @@ def test_via_points_around_a_contact_hug_the_verified_polyline(robot, monkeypatc
     result = pipeline.plan({'waypoints': {'joint': T5.tolist()}, 'options': {}}, robot)
     assert result.ok and seen == [7, 10]
     assert result.algorithm['repairs'][0].startswith('3 via points')
+
+
+@pytest.mark.parametrize('name', ['case2_cylinder', 't5'])
+def test_controller_torque_peak_is_found_between_sparse_points(robot, name):
+    """
+    Check the final check's torque of the controller's quintics at sparse points (50 ms).
+
+    The red-team found an OK plan 3.5e-5 over a torque limit between the points: 5 samples
+    per segment missed the peak. Refined and polished at its peaks, the check's maximum
+    (verify._jtc_torques) is the 4,000-sample brute force's to 1e-8; the 5 samples alone
+    miss it by more than 1e-4.
+    """
+    import yaml
+    from rpc_planning.core.io import scenarios as rpc_io
+    from rpc_planning.core.planning.pipeline import plan
+    from rpc_planning.core.planning.verify import CHECK_PERIOD, _jtc_torques
+    with open(rpc_io.scenario_path(name), encoding='utf-8') as stream:
+        request = yaml.safe_load(stream)
+    request['options'] = {'objective': 'time', 'sample_period': 0.05}
+    result = plan(request, robot)
+    assert result.ok, result.message
+    points, torque_max = result.points, robot.limits.torque_max
+    coeffs, dt = jtc_quintics(points)
+    n_sub = max(4, int(np.ceil(dt.max() / CHECK_PERIOD)))
+    x = np.linspace(0.0, 1.0, n_sub + 2)[1:-1][None, :] * dt[:, None]
+    _, tau = _jtc_torques(robot, coeffs, dt, points.t, np.arange(dt.size), x, torque_max)
+
+    def peak(local):
+        qs = [jtc_evaluate(coeffs, dt, points.t, local, m) for m in range(3)]
+        return float((np.abs(robot.inverse_dynamics(*qs)) / torque_max).max())
+    brute = peak(np.linspace(0.0, 1.0, 4001)[None, :] * dt[:, None])
+    found = float((np.abs(tau) / torque_max).max())
+    assert found == pytest.approx(brute, abs=1e-8)
+    assert brute - peak(x) > 1e-4
+    assert found <= 1.0 + 1e-9           # and the plan keeps the limit there

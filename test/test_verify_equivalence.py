@@ -12,8 +12,13 @@ intervals, randomly skewed; published grids from 3 ms to 1 s, the coarse ones wi
 controller-only violations; 59 pass, 181 fail, every family is violated somewhere, 10 only
 between the points) they agree: the same verdict, the same violated families, the same
 violations and peaks to round-off, the same minimum clearance, the same findings of the
-violated families.
+violated families. One deliberate change since: the torque of the controller's quintics is
+refined and polished at its peaks (``verify._jtc_torques``; an OK plan was 3.5e-5 over its
+limit between 50 ms points), so that family may come out higher than the reference's, by at
+most 2e-2 of the limit (4e-3 seen, at 0.2 s points), never lower, and may then fail where
+the reference passed.
 """
+
 import copy
 
 import numpy as np
@@ -30,6 +35,8 @@ from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.verify import TOLERANCE, jtc_quintics, published_points, verify
 from reference_check import reference_verify
 
+#: How much higher the refined torque of the controller's quintics may come out (of the limit).
+TORQUE_REFINED = 2e-2
 SCENES = ['case1_cube', 'case2_cylinder', 'case3_sphere', 't5']
 RANDOM_SCENE = {'waypoints': {'cartesian': [[-0.25, 0.30, 0.42], [0.22, 0.36, 0.38]],
                               'tool_angles': [-np.pi / 2, 0.0]},
@@ -105,26 +112,41 @@ def _same_finding(new, old):
 def test_current_check_gives_the_reference_verdicts(robot):
     verdicts = {True: 0, False: 0}
     violated = set()
-    between = 0
+    between = refinements = 0
     for label, evaluator, h, collision in _cases(robot):
         for period in PERIODS:
             spline = evaluator.splines(h[None])
             new = verify(evaluator, spline, period, collision)
             old = reference_verify(evaluator, spline, period, collision)
             what = f'{label} period {period}'
-            assert new.ok == old.ok, what
-            assert new.between_points_only() == old.between_points_only(), what
+            refined = new.violations['torque'] - old.violations['torque']
+            assert -1e-14 <= refined <= TORQUE_REFINED, what
+            refined = refined > 1e-12 or not np.allclose(new.peaks['torque'],
+                                                         old.peaks['torque'], rtol=1e-12,
+                                                         atol=0.0)
+            if new.ok != old.ok:       # only the refined torque may fail a passed check
+                assert old.ok and refined and new.worst() == 'torque', what
+            if not refined:
+                assert new.between_points_only() == old.between_points_only(), what
             assert set(new.violations) == set(old.violations), what
             for family, value in old.violations.items():
-                assert new.violations[family] == pytest.approx(value, rel=1e-12, abs=1e-14), \
-                    (what, family)
+                if family != 'torque' or not refined:
+                    assert new.violations[family] == pytest.approx(value, rel=1e-12,
+                                                                   abs=1e-14), (what, family)
                 assert new.spline_violations[family] == pytest.approx(
                     old.spline_violations[family], rel=1e-12, abs=1e-14), (what, family)
-                if value > TOLERANCE:
+                if value > TOLERANCE and (family != 'torque' or not refined):
                     _same_finding(new.findings[family], old.findings[family])
+                if value > TOLERANCE:
                     violated.add(family)
             for family, peaks in old.peaks.items():
-                np.testing.assert_allclose(new.peaks[family], peaks, rtol=1e-12, atol=0)
+                if family == 'torque' and refined:
+                    limit = np.asarray(evaluator.limits.torque_max)
+                    excess = (np.asarray(new.peaks[family]) - peaks) / limit
+                    assert np.all((excess >= -1e-12) & (excess <= TORQUE_REFINED)), what
+                    refinements += 1
+                else:
+                    np.testing.assert_allclose(new.peaks[family], peaks, rtol=1e-12, atol=0)
             if collision is None:
                 assert new.min_clearance is None and old.min_clearance is None
             else:
@@ -137,6 +159,7 @@ def test_current_check_gives_the_reference_verdicts(robot):
     assert violated >= {'joint_limits', 'velocity', 'acceleration', 'jerk', 'torque',
                         'collision'}, violated
     assert between >= 5, between
+    assert 0 < refinements < verdicts[True] + verdicts[False], refinements
 
 
 def test_one_pass_ranges_are_the_per_order_ranges(robot, rng):

@@ -375,17 +375,15 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
                 value=float(peak[j]), family=f'{name} (controller interpolation)')
     # Torque and clearance of the quintic at interior points of the segments (seg, seg_c).
     if seg.size:
-        qs = [jtc_evaluate(coeffs[:, seg], dt[seg], t[seg], x[seg], m) for m in range(3)]
-        tau_j = robot.inverse_dynamics(qs[0], qs[1], qs[2])
+        t_j, tau_j = _jtc_torques(robot, coeffs, dt, t, seg, x[seg], lim.torque_max)
         r = np.abs(tau_j) / lim.torque_max
         jtc_ev['torque'] = float(r.max() - 1.0)
-        peaks_jtc['torque'] = np.abs(tau_j).reshape(-1, tau_j.shape[-1]).max(axis=0)
+        peaks_jtc['torque'] = np.abs(tau_j).max(axis=0)
         if jtc_ev['torque'] > spline_ev['torque']:
-            s, i, j = np.unravel_index(np.argmax(r), r.shape)
+            k, j = np.unravel_index(np.argmax(r), r.shape)
             findings.worse_between_points(
-                'torque', excess=jtc_ev['torque'], joint=int(j),
-                time=float(t[seg[s]] + x[seg[s], i]), value=float(tau_j[s, i, j]),
-                family='torque (controller interpolation)')
+                'torque', excess=jtc_ev['torque'], joint=int(j), time=float(t_j[k]),
+                value=float(tau_j[k, j]), family='torque (controller interpolation)')
     min_clearance = None
     if collision is not None:
         min_clearance = float(np.min(clear_all))
@@ -411,6 +409,62 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     return Verification(points=points, violations=violations, findings=findings, peaks=peaks,
                         min_clearance=min_clearance, samples=samples,
                         spline_violations={k: max(0.0, v) for k, v in spline_ev.items()})
+
+
+def _jtc_torques(robot, coeffs, dt, t, seg, x, torque_max):
+    """
+    Torques of the controller's quintics inside segments ``seg``, refined at their peaks.
+
+    First at the local times ``x`` (n_seg, n_sub); then, as for the spline, :data:`REFINE`
+    points on both sides of every interior sample that is a local maximum of some joint's
+    ratio at or above :data:`ACTIVE_TORQUE` of that joint's largest (5 samples per 50 ms
+    segment missed a peak 3.5e-5 over the limit).
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+        Times of the samples.
+    tau : ndarray, shape (n, n_joints)
+
+    """
+    def torques(segments, local):
+        qs = [jtc_evaluate(coeffs[:, segments], dt[segments], t[segments], local, m)
+              for m in range(3)]
+        return robot.inverse_dynamics(qs[0], qs[1], qs[2])      # (n_seg, n_x, n_j)
+
+    tau = torques(seg, x)
+    ratio = np.abs(tau) / torque_max
+    level = ACTIVE_TORQUE * ratio.reshape(-1, ratio.shape[-1]).max(axis=0)
+    edge = np.full(ratio.shape[:1] + (1,) + ratio.shape[2:], -np.inf)
+    left = np.concatenate((edge, ratio[:, :-1]), axis=1)
+    right = np.concatenate((ratio[:, 1:], edge), axis=1)
+    s_idx, i_idx = np.nonzero(((ratio >= left) & (ratio >= right) & (ratio >= level))
+                              .any(axis=2))
+    times = [(t[seg][:, None] + x).ravel()]
+    values = [tau.reshape(-1, tau.shape[-1])]
+    if s_idx.size:
+        # The neighbours of sample i: x[i - 1] and x[i + 1], the segment's ends beyond.
+        grid = np.concatenate((np.zeros((len(seg), 1)), x, dt[seg][:, None]), axis=1)
+        lo, hi = grid[s_idx, i_idx], grid[s_idx, i_idx + 2]
+        u = np.linspace(0.0, 1.0, 2 * REFINE + 1)[1:-1]
+        local = lo[:, None] + u[None, :] * (hi - lo)[:, None]
+        refined = torques(seg[s_idx], local)
+        times.append((t[seg[s_idx]][:, None] + local).ravel())
+        values.append(refined.reshape(-1, refined.shape[-1]))
+        # Then one parabolic step per peak and joint, through the best refined sample and
+        # its neighbours: the 0.5 ms spacing alone still left 5e-7 of the limit unseen.
+        ratio_r = np.abs(refined) / torque_max                       # (n_act, n_r, n_j)
+        best = np.clip(np.argmax(ratio_r, axis=1), 1, local.shape[1] - 2)   # (n_act, n_j)
+        rows, cols = np.arange(len(s_idx))[:, None], np.arange(ratio_r.shape[2])[None, :]
+        y_m, y_0, y_p = (ratio_r[rows, best + d, cols] for d in (-1, 0, 1))
+        curvature = y_m - 2.0 * y_0 + y_p
+        step = np.clip(np.where(curvature < 0, 0.5 * (y_m - y_p)
+                                / np.where(curvature < 0, curvature, -1.0), 0.0), -1.0, 1.0)
+        vertex = local[rows, best] + step * ((hi - lo) / (2 * REFINE))[:, None]
+        polished = torques(seg[s_idx], vertex)                        # (n_act, n_j, n_j)
+        times.append((t[seg[s_idx]][:, None] + vertex).ravel())
+        values.append(polished.reshape(-1, polished.shape[-1]))
+    return np.concatenate(times), np.concatenate(values)
 
 
 def _select(spline, index):
