@@ -340,32 +340,125 @@ def test_warm_replan_blocked_on_the_remaining_motion_is_the_cold_replan(robot,
     assert hot.min_clearance_m > 0
 
 
-def test_an_infeasible_warm_start_of_a_replan_gives_way_to_the_cold_starts(robot,
-                                                                           default_plans):
+def test_a_replans_warm_start_is_strict(robot, default_plans):
     """
-    Check ``warm_if_feasible``: a replan's warm start that violates the problem is dropped.
+    Check ``strict_warm_start``: a replan's warm start is used only when it is a good one.
 
-    T5's intervals at their lower bounds (every joint at its velocity limit somewhere, the
-    acceleration far over): with ``warm_if_feasible`` the run is the cold multi-start's to
-    the last digit; without it (a repair's warm start) it starts there and ends elsewhere.
+    T5's intervals at their lower bounds (the acceleration far over) raise WarmStartFailed
+    (the pipeline plans again cold); a repair (not strict) starts there and ends elsewhere.
+    From the cold optimum the strict warm start converges at once to the same objective.
     """
     from rpc_planning.core.planning import optim
     q = np.asarray(default_plans['t5'].path['joint'])
     evaluator = TrajectoryEvaluator(robot, q)
     problem = LogScaledProblem(evaluator.problem(), evaluator.interval_bounds())
-    lower, upper = problem.bounds
-    derivatives = gradients.DerivativeProblem(problem, lower, upper)
-    assert derivatives.margins(np.asarray(lower, float)[None])[1].max() > 0   # infeasible
+    lower = np.asarray(problem.bounds[0], float)
+    derivatives = gradients.DerivativeProblem(problem, *problem.bounds)
+    assert derivatives.margins(lower[None])[1].max() > 0         # infeasible
 
     def run(**extra):
         return gradients.minimize(problem, problem.bounds, np.random.default_rng(3),
                                   optim.settings_for('gradient', **extra))
     cold = run()
-    dropped = run(warm_start=np.asarray(lower, float), warm_if_feasible=True)
-    kept = run(warm_start=np.asarray(lower, float))
-    assert dropped.feasible and np.array_equal(dropped.x, cold.x)
-    assert dropped.iterations == cold.iterations
-    assert kept.iterations != cold.iterations
+    with pytest.raises(gradients.WarmStartFailed, match='violates'):
+        run(warm_start=lower, strict_warm_start=True)
+    assert run(warm_start=lower).iterations != cold.iterations
+    again = run(warm_start=cold.x, strict_warm_start=True)
+    assert again.objective == pytest.approx(cold.objective, rel=1e-9)
+    assert again.iterations <= gradients.WARM_MAXITER < cold.iterations
+
+
+def _replan_inputs(robot, first, fraction=None, splice=None):
+    splice = fraction * first.trajectory['motion_time_s'] if splice is None else splice
+    states = first.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
+    return {'q': states[0], 'derivatives': states[1:4]}, warm_start_from(first, splice)
+
+
+def test_warm_replan_spliced_just_before_a_waypoint(robot, default_plans):
+    """
+    Check a splice 1e-5 s before an old waypoint's time (red-team D1).
+
+    The waypoint counts as passed (warm.MIN_LEAD_S): the warm replan is OK on the old path
+    (it was INFEASIBLE with a first interval of 1e-5 s clipped to 1e-3 s, the cold one OK).
+    """
+    first = default_plans['case3_cylinder']
+    start_state, warm = _replan_inputs(robot, first,
+                                       splice=first.trajectory['waypoint_times'][1] - 1e-5)
+    request = scenario('case3_cylinder')
+    request['obstacles'][0]['position'][0] += 0.001
+    hot = plan(copy.deepcopy(request), robot, start_state=start_state, warm_start=warm)
+    cold = plan(copy.deepcopy(request), robot, start_state=start_state)
+    assert hot.ok and cold.ok, (hot.message, cold.message)
+    assert hot.path.get('reused') and len(hot.trajectory['waypoints']) == \
+        len(first.trajectory['waypoints']) - 1
+    assert hot.objective['value'] <= 1.07 * cold.objective['value']
+
+
+def test_reuse_needs_the_same_via_points_and_tool_angles(robot, default_plans):
+    """A moved via point or other tool angles forbid the reuse (red-team D2: ignored)."""
+    first = default_plans['case1_cube']
+    start_state, warm = _replan_inputs(robot, first, 0.1)
+    collision = CollisionModel(robot, [obstacle_from_dict(o, i) for i, o in
+                                       enumerate(scenario('case1_cube')['obstacles'])])
+    points = np.asarray(first.path['points'])
+    angles = scenario('case1_cube')['waypoints'].get('tool_angles')
+    assert reuse_path(robot, collision, warm, start_state['q'], points[-1], angles,
+                      via=points[2:3]) is not None
+    assert reuse_path(robot, collision, warm, start_state['q'], points[-1], angles,
+                      via=points[2:3] + [0.0, 0.0, 0.04]) is None
+    turned = [angles[0], angles[1] + 0.6] if angles else [-np.pi / 2, 0.6]
+    assert reuse_path(robot, collision, warm, start_state['q'], points[-1], turned) is None
+
+
+def test_a_failed_warm_replan_is_planned_again_cold(robot, default_plans, monkeypatch):
+    """
+    Check plan()'s fallback: a warm replan that fails is the cold replan (red-team D3, D4).
+
+    With WARM_MAXITER = 1 no warm start converges: the result is the cold replan's, and the
+    report says the warm start was dropped.
+    """
+    first = default_plans['case1_cube']
+    start_state, warm = _replan_inputs(robot, first, 0.3)
+    request = scenario('case1_cube')
+    request['obstacles'][0]['position'][0] += 0.01
+    cold = plan(copy.deepcopy(request), robot, start_state=start_state)
+    monkeypatch.setattr(gradients, 'WARM_MAXITER', 1)
+    hot = plan(copy.deepcopy(request), robot, start_state=start_state, warm_start=warm)
+    assert hot.ok and cold.ok
+    assert hot.objective['value'] == pytest.approx(cold.objective['value'], rel=1e-12)
+    assert hot.algorithm['repairs'][0].startswith('warm start dropped: the warm replan ended '
+                                                  'INFEASIBLE (the warm start ended')
+
+
+def _with_time(warm, index, value):
+    times = np.array(warm['waypoint_times'])
+    times[index] = value
+    return dict(warm, waypoint_times=times)
+
+
+@pytest.mark.parametrize('broken, words', [
+    (lambda warm: {}, 'must be a dict'),
+    (lambda warm: _with_time(warm, 1, np.nan), 'NaN'),
+    (lambda warm: dict(warm, waypoints=warm['waypoints'][:1],
+                       waypoint_times=warm['waypoint_times'][:1]), 'n >= 2'),
+    (lambda warm: dict(warm, splice_s=float('nan')), 'NaN'),
+    (lambda warm: _with_time(warm, 2, warm['waypoint_times'][1]), 'strictly increasing'),
+])
+def test_a_bad_warm_start_is_refused_with_a_message(robot, default_plans, broken, words):
+    """plan(warm_start=...) is validated like start_state (red-team D7: LinAlgError, KeyError)."""
+    start_state, warm = _replan_inputs(robot, default_plans['t5'], 0.3)
+    result = plan(scenario('t5'), robot, start_state=start_state, warm_start=broken(warm))
+    assert result.status.name == 'INVALID_INPUT' and 'warm_start' in result.message
+    assert words in result.message
+
+
+def test_a_replan_from_the_goal_says_so(robot, default_plans):
+    """A start state at the goal is refused with what is wrong (red-team D8)."""
+    first = default_plans['case1_cube']
+    start_state, _ = _replan_inputs(robot, first, 1.0)
+    result = plan(scenario('case1_cube'), robot, start_state=start_state)
+    assert result.status.name == 'INVALID_INPUT'
+    assert 'already at waypoint 1' in result.message
 
 
 def test_on_old_path(default_plans):

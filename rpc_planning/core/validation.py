@@ -200,6 +200,44 @@ def check_start_state(start_state):
         raise InvalidInputError('start_state contains NaN or infinite values')
 
 
+def check_warm_start(warm_start):
+    """
+    ``plan(warm_start=...)`` (``warm.warm_start_from``): shapes, finite, times increasing.
+
+    ``waypoints`` (n, 5) and ``waypoint_times`` (n,), n >= 2, from 0 strictly increasing;
+    ``splice_s`` finite and >= 0; ``points`` (n, 3) and ``remaining`` (m, 5) when present.
+    """
+    fix = 'build it with warm.warm_start_from(executing_result, splice_s)'
+    if not isinstance(warm_start, dict) or not {'waypoints', 'waypoint_times',
+                                                 'splice_s'} <= set(warm_start):
+        raise InvalidInputError(f'warm_start must be a dict with "waypoints", '
+                                f'"waypoint_times" and "splice_s": {fix}')
+    try:
+        q = np.asarray(warm_start['waypoints'], dtype=float)
+        times = np.asarray(warm_start['waypoint_times'], dtype=float)
+        splice = float(warm_start['splice_s'])
+        extra = {k: np.asarray(warm_start[k], dtype=float) for k in ('points', 'remaining')
+                 if k in warm_start}
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f'warm_start holds a non-number ({exc}): {fix}') from None
+    if q.ndim != 2 or q.shape[1] != 5 or q.shape[0] < 2 or times.shape != (q.shape[0],):
+        raise InvalidInputError(f'warm_start needs waypoints (n, 5) and waypoint_times (n,), '
+                                f'n >= 2, got {q.shape} and {times.shape}: {fix}')
+    shapes = {'points': (q.shape[0], 3), 'remaining': (None, 5)}
+    for key, value in extra.items():
+        want = shapes[key]
+        if value.ndim != 2 or value.shape[1] != want[1] or \
+                (want[0] is not None and value.shape[0] != want[0]):
+            raise InvalidInputError(f'warm_start {key} has shape {value.shape}, expected '
+                                    f'({want[0] or "m"}, {want[1]}): {fix}')
+    values = [q, times, np.array([splice])] + list(extra.values())
+    if not all(np.all(np.isfinite(v)) for v in values):
+        raise InvalidInputError(f'warm_start contains NaN or infinite values: {fix}')
+    if splice < 0 or np.any(np.diff(times) <= 0) or times[0] < 0:
+        raise InvalidInputError('warm_start needs splice_s >= 0 and waypoint_times from 0 on, '
+                                f'strictly increasing: {fix}')
+
+
 def check_point_count(duration, sample_period):
     """Check the published trajectory's point count against MAX_TRAJECTORY_POINTS."""
     n = int(math.ceil(duration / sample_period)) + 1

@@ -323,6 +323,15 @@ def _slsqp(derivatives, x0, maxiter, ftol=1e-10, abandon_above=None):
             result.status not in (9, 99))    # 9: the iteration limit; 99: abandoned
 
 
+#: SLSQP iterations a replan's warm start gets (``strict_warm_start``): near its optimum it
+#: converges in 3-13 (bench_online's replans); one that needs more is no good start.
+WARM_MAXITER = 20
+
+
+class WarmStartFailed(Exception):
+    """A replan's warm start ended infeasible or unconverged: plan again without it."""
+
+
 def minimize(problem, bounds, rng, settings):
     """
     SLSQP with batched derivatives from a few starts, or from a warm start.
@@ -336,9 +345,11 @@ def minimize(problem, bounds, rng, settings):
     derivatives = DerivativeProblem(problem, lower, upper)
     maxiter = int(settings.maxiter or MAXITER)
     warm = settings.warm_start
-    if warm is not None and settings.warm_if_feasible and \
+    if warm is not None and settings.strict_warm_start and \
             derivatives.margins(np.clip(np.asarray(warm, float), lower, upper)[None])[1].max() > 0:
-        warm = None    # the old times violate this problem: the cold multi-start instead
+        # The old times violate this problem (a moved obstacle's ranges, a new limit): the
+        # old motion is no start, and its path may be none either.
+        raise WarmStartFailed('the warm start violates the new problem')
     if warm is not None:
         starts = np.clip(np.asarray(warm, float), lower, upper)[None]
     else:
@@ -348,7 +359,8 @@ def minimize(problem, bounds, rng, settings):
     warm_failed, warm_end = False, None
     # Cold starts run in two stages: STAGE iterations each, then the unconverged ones that
     # are still below the best converged feasible end resume (_resume).
-    first_stage = maxiter if warm is not None else min(STAGE, maxiter)
+    first_stage = min(STAGE, maxiter) if warm is None else \
+        min(WARM_MAXITER, maxiter) if settings.strict_warm_start else maxiter
     unconverged, converged_best = [], None
     for x0 in starts:
         if settings.should_stop is not None and settings.should_stop():
@@ -361,6 +373,12 @@ def minimize(problem, bounds, rng, settings):
         for cand in ((x, f, v), (x0, f0, v0)):
             if best is None or _better(cand[1], cand[2], best[1], best[2]):
                 best = cand
+        if warm is not None and settings.strict_warm_start and not (converged and v <= 0):
+            # A replan's warm start that ends infeasible or does not converge within
+            # WARM_MAXITER iterations is no start near an optimum (red-team: stuck at 1.9x the
+            # cold objective for 60 iterations); the plan is made again cold.
+            ending = 'infeasible' if v > 0 else 'unconverged'
+            raise WarmStartFailed(f'the warm start ended {ending} after {nit} SLSQP iterations')
         if not converged and first_stage < maxiter:
             unconverged.append((x, f, v))     # an abandoned end is above the best: dropped
             continue
@@ -372,8 +390,9 @@ def minimize(problem, bounds, rng, settings):
         if warm is not None:
             if best[2] <= 0:
                 # A replan's warm start sits next to its optimum (the old intervals, the
-                # obstacles moved a little): a feasible end is the answer; the cold
-                # multi-start would double a replan's time for a ratio of ~1.0 (issue 15).
+                # obstacles moved a little): a converged feasible end is the answer; the
+                # cold multi-start would double a replan's time for a ratio of ~1.0
+                # (issue 15). (A repair takes any feasible end.)
                 break
             # Infeasible from the warm start: it may sit in another island of the Stribeck
             # rule than a feasible point, so cold starts as well (one unless

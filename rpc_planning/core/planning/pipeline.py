@@ -58,6 +58,7 @@ class PlanContext:
     path_s: float = 0.0
     trajectory_started: float = 0.0
     warm_start: Optional[dict] = None
+    warm_used: bool = False       # the old path or the old times were used (plan's fallback)
     _options_dict: Optional[dict] = None
 
     def options_dict(self):
@@ -127,15 +128,35 @@ def plan(request: dict, robot: Optional[RpcRobot] = None,
         validation.check_request(request, robot)
         if start_state is not None:
             validation.check_start_state(start_state)
-        context = PlanContext(robot=robot,
-                              options=PlanOptions.from_dict(request.get('options')),
-                              started=started, request_id=request_id, should_stop=should_stop,
-                              progress=progress, warm_start=warm_start)
-        if start_state is not None:
-            context.start_q = np.asarray(start_state['q'], dtype=float)
-            context.start_derivatives = np.asarray(start_state['derivatives'], dtype=float)
+        if warm_start is not None:
+            validation.check_warm_start(warm_start)
+
+        def new_context(warm_start):
+            context = PlanContext(robot=robot,
+                                  options=PlanOptions.from_dict(request.get('options')),
+                                  started=started, request_id=request_id,
+                                  should_stop=should_stop, progress=progress,
+                                  warm_start=warm_start)
+            if start_state is not None:
+                context.start_q = np.asarray(start_state['q'], dtype=float)
+                context.start_derivatives = np.asarray(start_state['derivatives'],
+                                                       dtype=float)
+            return context
+        context = new_context(warm_start)
         with budget.deadline(context.options.time_budget_s):
-            return _plan(context, request)
+            result = _plan(context, request)
+            if context.warm_used and result.status in WARM_RETRIED:
+                # A warm start never costs a plan the cold one finds: the old path or times
+                # can lead where no trajectory passes the final check (red-team: INFEASIBLE
+                # on the old path, OK from scratch in 30 ms).
+                failed = result
+                result = _plan(new_context(None), request)
+                if result.algorithm is not None:
+                    result.algorithm['repairs'] = [
+                        f'warm start dropped: the warm replan ended {failed.status.name} '
+                        f'({failed.message[:120]}); planned cold'] + list(
+                            result.algorithm.get('repairs', []))
+            return result
     except budget.BudgetExceeded as exc:
         return _fail(Status.TIMED_OUT, f'{exc} before a trajectory was checked; raise '
                      'planning_time_budget (options.time_budget_s) or simplify the request '
@@ -182,6 +203,10 @@ def _plan(context, request):
     steps = np.max(np.abs(np.diff(q_way, axis=0)), axis=1)
     if np.any(steps < 1e-9):
         index = int(np.argmax(steps < 1e-9))
+        if index == 0 and start_q is not None:
+            raise InvalidInputError('the start state is already at waypoint 1 (within 1e-9): '
+                                    'nothing is left to plan to it; drop the waypoints already '
+                                    'reached from the request')
         raise InvalidInputError(f'waypoints {index} and {index + 1} are identical; remove the '
                                 'duplicate')
     context.obstacles = obstacles
@@ -190,10 +215,11 @@ def _plan(context, request):
     reused = None
     if context.warm_start is not None and start_q is not None and collision is not None and \
             'cartesian' in request['waypoints']:
-        reused = warm.reuse_path(robot, collision, context.warm_start, start_q,
-                                 request['waypoints']['cartesian'][-1],
-                                 request['waypoints'].get('tool_angles'))
+        cartesian = request['waypoints']['cartesian']
+        reused = warm.reuse_path(robot, collision, context.warm_start, start_q, cartesian[-1],
+                                 request['waypoints'].get('tool_angles'), via=cartesian[1:-1])
     if reused is not None:
+        context.warm_used = True
         points, q_way = reused
         path = {'points': points.tolist(), 'steps': [], 'algorithm': 'reused', 'evaluations': 0,
                 'reused': True,
@@ -257,6 +283,8 @@ def _plan(context, request):
 
 #: Rounds of via points around a contact the final check finds (_plan, _via_points).
 VIA_ROUNDS = 2
+#: Statuses after which a warm replan is planned again cold (plan).
+WARM_RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED)
 
 
 def _via_points(q_way, times, contact):
@@ -316,7 +344,8 @@ def _optimise(context, inflate):
                                                                context.waypoints):
             h_warm = warm.initial_intervals(context.warm_start, context.waypoints)
             extra.update(warm_start=problem.to_unit(np.clip(h_warm, bounds[0], bounds[1])),
-                         warm_if_feasible=True)
+                         strict_warm_start=True)
+            context.warm_used = True
     else:
         # Seed every method with the best feasible point of the uniform time-scaling ray
         # between the lateral bounds (24 evaluations): the metaheuristics keep it as one
@@ -337,8 +366,11 @@ def _optimise(context, inflate):
                                   **extra)
     validation.check_iteration_work(settings.population, len(context.waypoints))
     optimiser_started = time.perf_counter()
-    result = optim.get(name)(problem, problem.bounds, np.random.default_rng(options.seed),
-                             settings)
+    try:
+        result = optim.get(name)(problem, problem.bounds, np.random.default_rng(options.seed),
+                                 settings)
+    except gradients.WarmStartFailed as exc:   # plan() plans again cold
+        return context.result(Status.INFEASIBLE, str(exc), Failure.NO_FEASIBLE_TRAJECTORY)
     result.evaluations += start_evals
     now = time.perf_counter()
     timing = {'path_s': context.path_s, 'trajectory_s': now - context.trajectory_started,

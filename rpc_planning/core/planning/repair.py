@@ -192,8 +192,18 @@ def _refuse_between_points(evaluator, h, sample_period, collision, check, ver, r
 def describe_candidate(evaluator, h):
     """Which families the optimiser's candidate h violates, where and by how much."""
     samples = evaluator.sample(np.atleast_2d(h))
-    parts = []
+    names = list(evaluator.robot.joint_names)
+    parts, backed_off = [], []
     for c in evaluator.constraints:
-        if c.margin(samples)[0] > TOLERANCE:
-            parts.append(c.locate(samples).describe(list(evaluator.robot.joint_names)))
-    return '; '.join(parts) or 'none violated'
+        margin = float(c.margin(samples)[0])
+        if margin > TOLERANCE:
+            parts.append(c.locate(samples).describe(names))
+        elif margin + c.backoff > TOLERANCE:
+            backed_off.append(f'{c.name} (within {100 * c.backoff:.2g} % of its limit, the '
+                              "optimiser's back-off)")
+    if parts or backed_off:
+        return '; '.join(parts + backed_off)
+    # The compiled optimiser samples more finely than the evaluator (red-team: "violates none
+    # violated" for a torque the kernel saw 0.45 % over).
+    return ("a limit between the evaluator's samples (the optimiser's finer samples found "
+            'it)')

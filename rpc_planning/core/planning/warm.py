@@ -16,6 +16,16 @@ with the ``start_state`` at ``splice_s``.
 """
 import numpy as np
 
+#: An old waypoint less than this ahead of the splice counts as passed (s): the evaluator's
+#: shortest interval (``evaluator.interval_bounds``), so the old times could not reach it
+#: (a splice 1e-5 s before a waypoint made the warm replan INFEASIBLE where the cold was OK).
+MIN_LEAD_S = 1e-3
+#: Clearance (m) the old motion still ahead must keep from the obstacles for its path to be
+#: reused: the planner node's ``replan_clearance`` default. With none (clearance >= 0) a
+#: reused path hugged a new obstacle at up to 2.5x the cold replan's objective, or could not
+#: be timed at all.
+REUSE_CLEARANCE = 0.01
+
 
 def warm_start_from(result, splice_s=0.0):
     """
@@ -57,21 +67,27 @@ def warm_start_from(result, splice_s=0.0):
 def ahead(warm):
     """Index of the first old waypoint strictly after the splice (>= 1)."""
     times = warm['waypoint_times']
-    index = int(np.searchsorted(times, warm['splice_s'] + 1e-9, side='right'))
+    index = int(np.searchsorted(times, warm['splice_s'] + MIN_LEAD_S, side='right'))
     return min(max(index, 1), len(times) - 1)
 
 
-def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21):
+def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21, via=()):
     """
     Reuse the old path's remaining joint waypoints from ``start_q``, or return None.
+
+    ``goal`` (3,) and ``via`` (k, 3) are the request's goal and intermediate tool-tip
+    waypoints (m): each via point must be an old path point still ahead, in order, and the
+    old joint waypoints must be what ``tool_angles`` gives there (a changed via point or tool
+    angle was ignored before: a warm replan missed a moved via point by 40 mm).
 
     None when the old path ends elsewhere than ``goal`` (tool-tip point, m), when any
     remaining point or segment (tool-tip line and joint-space line, as in
     ``path.segment_clearance``) touches an obstacle, leaves the workspace or a joint limit,
-    or when the old motion's published points still ahead (``warm['remaining']``) touch an
-    obstacle: the polyline can clear an obstacle the spline through it hits, and a replan
-    kept on that path then took up to 6 s for up to 3.8x the objective of a plan from
-    scratch (a sphere put on the remaining motion, 39 scenes; issue 15).
+    or when the old motion's published points still ahead (``warm['remaining']``) come
+    within :data:`REUSE_CLEARANCE` of an obstacle: the polyline can clear an obstacle the
+    spline through it hits, and a replan kept on that path then took up to 6 s for up to 3.8x
+    the objective of a plan from scratch (a sphere put on the remaining motion, 39 scenes;
+    issue 15).
 
     Returns
     -------
@@ -86,6 +102,16 @@ def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21):
     old_points = warm['points'][k:]
     if np.linalg.norm(old_points[-1] - np.asarray(goal, float)) > 1e-9:
         return None
+    position = 0
+    for point in np.asarray(via, float).reshape(-1, 3):
+        match = np.flatnonzero(np.linalg.norm(old_points[position:] - point, axis=1) <= 1e-9)
+        if not match.size:
+            return None
+        position += int(match[0]) + 1
+    if not np.allclose(robot.inverse_kinematics(old_points, tool_angles=tool_angles,
+                                                check=False), warm['waypoints'][k:],
+                       rtol=0.0, atol=1e-9):
+        return None      # other tool angles: the old joint waypoints are not this request's
     start_q = np.asarray(start_q, float)
     q_way = np.concatenate((start_q[None], warm['waypoints'][k:]))
     points = np.concatenate((robot.tool_position(start_q)[None], old_points))
@@ -98,9 +124,11 @@ def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21):
     if not robot.within_limits(q_line).all():
         return None
     q_joint = (q_way[:-1, None] + s * (q_way[1:, None] - q_way[:-1, None])).reshape(-1, 5)
-    remaining = warm.get('remaining', np.empty((0, 5)))
-    if collision.min_clearance(np.concatenate((q_line, q_joint, remaining)),
-                               threshold=0.0) < 0:
+    if collision.min_clearance(np.concatenate((q_line, q_joint)), threshold=0.0) < 0:
+        return None
+    remaining = warm.get('remaining')
+    if remaining is not None and len(remaining) and collision.min_clearance(
+            remaining, threshold=REUSE_CLEARANCE) < REUSE_CLEARANCE:
         return None
     return points, q_way
 

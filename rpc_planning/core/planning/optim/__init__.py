@@ -45,16 +45,17 @@ class GradientSettings(Settings):
     point (replans); ``starts`` is the number of cold starts (with a warm start: those after
     it, default 1), ``maxiter`` SLSQP's limit per start; ``search_if_warm_fails`` runs the
     seeded PSO also when the warm start ends infeasible (the repairs' re-optimisation);
-    ``warm_if_feasible`` drops a warm start that violates a constraint of this problem for the
-    cold multi-start (a replan's: its old times no longer fit; a repair starts infeasible on
-    purpose and keeps its warm start).
+    ``strict_warm_start`` (a replan's): the warm start must satisfy this problem and its run
+    end feasible and converged within ``gradients.WARM_MAXITER`` iterations, or
+    ``gradients.WarmStartFailed`` is raised and the pipeline plans again cold (a repair starts
+    infeasible on purpose and keeps any feasible end).
     """
 
     warm_start: Optional[np.ndarray] = None
     starts: Optional[int] = None     # None: gradients.STARTS (3)
     maxiter: Optional[int] = None    # None: gradients.MAXITER (60)
     search_if_warm_fails: bool = False
-    warm_if_feasible: bool = False
+    strict_warm_start: bool = False
 
 
 SETTINGS: Dict[str, Type[Settings]] = {**METAHEURISTICS, 'slsqp': SlsqpSettings,
