@@ -491,3 +491,27 @@ def test_controller_torque_peak_is_found_between_sparse_points(robot, name):
     assert found == pytest.approx(brute, abs=1e-8)
     assert brute - peak(x) > 1e-4
     assert found <= 1.0 + 1e-9           # and the plan keeps the limit there
+
+
+def test_spline_torque_peak_is_polished(robot):
+    """
+    Check the final check's torque on the spline itself (T5, objective time, 10 ms points).
+
+    Each joint's largest sampled torque is polished by a parabolic step (verify's
+    _polished_peak_times): the check's maximum is a 200,001-sample brute force's to 1e-9.
+    Sampled only, it was 5.2e-7 low.
+    """
+    import yaml
+    from rpc_planning.core.io import scenarios as rpc_io
+    from rpc_planning.core.planning.pipeline import plan
+    with open(rpc_io.scenario_path('t5'), encoding='utf-8') as stream:
+        request = yaml.safe_load(stream)
+    request['options'] = {'objective': 'time', 'sample_period': 0.01}
+    result = plan(request, robot)
+    assert result.ok, result.message
+    t = np.linspace(0.0, float(result.spline.duration[0]), 200001)[None]
+    states = result.spline.evaluate(t, 2)[:, 0]
+    brute = np.abs(robot.inverse_dynamics(*states)).max(axis=0) / robot.limits.torque_max
+    reported = np.asarray(result.peaks['torque']) / robot.limits.torque_max
+    j = int(np.argmax(brute))
+    assert reported[j] == pytest.approx(brute[j], abs=1e-9)

@@ -14,7 +14,8 @@ between the points) they agree: the same verdict, the same violated families, th
 violations and peaks to round-off, the same minimum clearance, the same findings of the
 violated families. One deliberate change since: the torque of the controller's quintics is
 refined and polished at its peaks (``verify._jtc_torques``; an OK plan was 3.5e-5 over its
-limit between 50 ms points), so that family may come out higher than the reference's, by at
+limit between 50 ms points), and the spline's largest torques are polished the same way, so
+that family may come out higher than the reference's, by at
 most 2e-2 of the limit (4e-3 seen, at 0.2 s points), never lower, and may then fail where
 the reference passed.
 """
@@ -133,8 +134,12 @@ def test_current_check_gives_the_reference_verdicts(robot):
                 if family != 'torque' or not refined:
                     assert new.violations[family] == pytest.approx(value, rel=1e-12,
                                                                    abs=1e-14), (what, family)
-                assert new.spline_violations[family] == pytest.approx(
-                    old.spline_violations[family], rel=1e-12, abs=1e-14), (what, family)
+                if family == 'torque' and refined:
+                    more = new.spline_violations[family] - old.spline_violations[family]
+                    assert -1e-14 <= more <= TORQUE_REFINED, what
+                else:
+                    assert new.spline_violations[family] == pytest.approx(
+                        old.spline_violations[family], rel=1e-12, abs=1e-14), (what, family)
                 if value > TOLERANCE and (family != 'torque' or not refined):
                     _same_finding(new.findings[family], old.findings[family])
                 if value > TOLERANCE:
@@ -159,7 +164,7 @@ def test_current_check_gives_the_reference_verdicts(robot):
     assert violated >= {'joint_limits', 'velocity', 'acceleration', 'jerk', 'torque',
                         'collision'}, violated
     assert between >= 5, between
-    assert 0 < refinements < verdicts[True] + verdicts[False], refinements
+    assert refinements > 0, refinements
 
 
 def test_one_pass_ranges_are_the_per_order_ranges(robot, rng):

@@ -318,6 +318,19 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     q, qd, qdd = states[0, 0], states[1, 0], states[2, 0]
     tau = np.concatenate((check[4], robot.inverse_dynamics(q[n_check:], qd[n_check:],
                                                            qdd[n_check:])))
+    # Each joint's largest torque, polished by a parabolic step through its neighbours in time
+    # (as the controller's quintics': _jtc_torques); the polished samples join the torque and
+    # acceleration samples.
+    n_torque = n_check + extra.size
+    t_polish = _polished_peak_times(t_all[0, :n_torque],
+                                    np.abs(tau[:n_torque]) / lim.torque_max)
+    polish = spline.evaluate(t_polish[None], 3)
+    extra = np.concatenate((extra, t_polish))
+    t_all = np.concatenate((t_all[:, :n_torque], t_polish[None], t_all[:, n_torque:]), axis=1)
+    states = np.concatenate((states[:, :, :n_torque], polish, states[:, :, n_torque:]), axis=2)
+    tau = np.concatenate((tau[:n_torque], robot.inverse_dynamics(
+        polish[0, 0], polish[1, 0], polish[2, 0]), tau[n_torque:]))
+    q, qd, qdd = states[0, 0], states[1, 0], states[2, 0]
     gravity = gravity_torques(robot, q)
     # The controller's quintics (part 2), and the segments whose interior points are checked
     # for torque and clearance: next to an active point; every segment, at <= CHECK_PERIOD,
@@ -411,6 +424,35 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
                         spline_violations={k: max(0.0, v) for k, v in spline_ev.items()})
 
 
+def _parabolic_vertex(x_m, x_0, x_p, y_m, y_0, y_p):
+    """
+    Abscissa of the vertex of the parabola through three samples (arrays of one shape).
+
+    Clamped to [x_m, x_p]; x_0 where the three are collinear or two coincide.
+    """
+    a, b = x_0 - x_m, x_0 - x_p
+    num = a * a * (y_0 - y_p) - b * b * (y_0 - y_m)
+    den = a * (y_0 - y_p) - b * (y_0 - y_m)
+    ok = den != 0.0
+    vertex = x_0 - 0.5 * num / np.where(ok, den, 1.0)
+    return np.clip(np.where(ok, vertex, x_0), x_m, x_p)
+
+
+def _polished_peak_times(t, ratio):
+    """
+    Return when each joint's ``ratio`` (n, n_j), sampled at times ``t`` (n,), peaks (polished).
+
+    The parabolic vertex through the largest sample and its neighbours in time; shape (n_j,).
+    """
+    order = np.argsort(t, kind='stable')
+    ts, rs = t[order], ratio[order]
+    if ts.size < 3:
+        return np.empty(0)
+    k = np.clip(np.argmax(rs, axis=0), 1, ts.size - 2)
+    j = np.arange(rs.shape[1])
+    return _parabolic_vertex(ts[k - 1], ts[k], ts[k + 1], rs[k - 1, j], rs[k, j], rs[k + 1, j])
+
+
 def _jtc_torques(robot, coeffs, dt, t, seg, x, torque_max):
     """
     Torques of the controller's quintics inside segments ``seg``, refined at their peaks.
@@ -456,11 +498,8 @@ def _jtc_torques(robot, coeffs, dt, t, seg, x, torque_max):
         ratio_r = np.abs(refined) / torque_max                       # (n_act, n_r, n_j)
         best = np.clip(np.argmax(ratio_r, axis=1), 1, local.shape[1] - 2)   # (n_act, n_j)
         rows, cols = np.arange(len(s_idx))[:, None], np.arange(ratio_r.shape[2])[None, :]
-        y_m, y_0, y_p = (ratio_r[rows, best + d, cols] for d in (-1, 0, 1))
-        curvature = y_m - 2.0 * y_0 + y_p
-        step = np.clip(np.where(curvature < 0, 0.5 * (y_m - y_p)
-                                / np.where(curvature < 0, curvature, -1.0), 0.0), -1.0, 1.0)
-        vertex = local[rows, best] + step * ((hi - lo) / (2 * REFINE))[:, None]
+        vertex = _parabolic_vertex(*(local[rows, best + d] for d in (-1, 0, 1)),
+                                   *(ratio_r[rows, best + d, cols] for d in (-1, 0, 1)))
         polished = torques(seg[s_idx], vertex)                        # (n_act, n_j, n_j)
         times.append((t[seg[s_idx]][:, None] + vertex).ravel())
         values.append(polished.reshape(-1, polished.shape[-1]))
