@@ -43,6 +43,8 @@ from bench_ompl import valid_points  # noqa: E402  (same validity rule as the pa
 THESIS = [f'case{c}_{o}' for c in (1, 2, 3) for o in ('cylinder', 'sphere', 'cube')] + \
     ['t5', 't7']
 DEFAULT, BASELINE = 'gradient', 'pso'
+#: Replans start from the state at this fraction of the first plan's motion.
+SPLICE_FRACTION = 0.3
 #: The scene groups of every table: (label, row -> bool).
 GROUPS = (('Table 6.1 + T5/T7', lambda r: r['thesis']),
           ('random multi-obstacle', lambda r: not r['thesis']),
@@ -136,10 +138,15 @@ def multistart_best(robot, request, result, baseline):
     return min(values)
 
 
-def replan_case(robot, request, first):
-    splice = 0.3 * first.trajectory['motion_time_s']
+def splice_state(first, fraction):
+    """Return the splice time at ``fraction`` of ``first``'s motion and the state there."""
+    splice = fraction * first.trajectory['motion_time_s']
     states = first.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
-    start_state = {'q': states[0], 'derivatives': states[1:4]}
+    return splice, {'q': states[0], 'derivatives': states[1:4]}
+
+
+def replan_case(robot, request, first):
+    splice, start_state = splice_state(first, SPLICE_FRACTION)
     moved = copy.deepcopy(request)
     for obstacle in moved.get('obstacles', []):
         obstacle['position'][0] += 0.01
@@ -163,15 +170,13 @@ def blocked_case(robot, request, first):
     if 'joint' in request['waypoints']:
         return None
     duration = first.trajectory['motion_time_s']
-    splice = 0.3 * duration
-    states = first.spline.evaluate(np.array([[splice]]), 3)[:, 0, 0]
+    splice, start_state = splice_state(first, SPLICE_FRACTION)
     q_ahead = first.spline.evaluate(np.array([[0.6 * duration]]), 0)[0, 0, 0]
     blocked = copy.deepcopy(request)
     blocked['obstacles'] = list(blocked.get('obstacles', [])) + [
         {'id': 'blocking', 'type': 'sphere', 'radius': 0.02,
          'position': robot.tool_position(q_ahead).tolist()}]
-    return blocked, {'q': states[0], 'derivatives': states[1:4]}, \
-        warm_start_from(first, splice)
+    return blocked, start_state, warm_start_from(first, splice)
 
 
 def keep_check(robot, moved, first):
@@ -187,7 +192,7 @@ def keep_check(robot, moved, first):
     from rpc_planning.core.planning.replan import clearance_profile, contact_in
     from rpc_planning.ros.parameters import NodeOptions
     defaults = NodeOptions()
-    splice = 0.3 * first.trajectory['motion_time_s']
+    splice = SPLICE_FRACTION * first.trajectory['motion_time_s']
     period = float(moved.get('options', {}).get('sample_period', 0.01))
     started = time.perf_counter()
     collision = CollisionModel(robot, [obstacle_from_dict(o, i)

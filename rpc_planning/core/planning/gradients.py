@@ -345,13 +345,13 @@ def minimize(problem, bounds, rng, settings):
     derivatives = DerivativeProblem(problem, lower, upper)
     maxiter = int(settings.maxiter or MAXITER)
     warm = settings.warm_start
-    if warm is not None and settings.strict_warm_start and \
-            derivatives.margins(np.clip(np.asarray(warm, float), lower, upper)[None])[1].max() > 0:
-        # The old times violate this problem (a moved obstacle's ranges, a new limit): the
-        # old motion is no start, and its path may be none either.
-        raise WarmStartFailed('the warm start violates the new problem')
     if warm is not None:
-        starts = np.clip(np.asarray(warm, float), lower, upper)[None]
+        warm = np.clip(np.asarray(warm, float), lower, upper)
+        if settings.strict_warm_start and derivatives.margins(warm[None])[1].max() > 0:
+            # The old times violate this problem (a moved obstacle's ranges, a new limit):
+            # the old motion is no start, and its path may be none either.
+            raise WarmStartFailed('the warm start violates the new problem')
+        starts = warm[None]
     else:
         starts = _starts(derivatives, lower, upper, rng)[:int(settings.starts or STARTS)]
     best = None
