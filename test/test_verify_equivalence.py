@@ -17,7 +17,10 @@ refined and polished at its peaks (``verify._jtc_torques``; an OK plan was 3.5e-
 limit between 50 ms points), and the spline's largest torques are polished the same way, so
 that family may come out higher than the reference's, by at
 most 2e-2 of the limit (4e-3 seen, at 0.2 s points), never lower, and may then fail where
-the reference passed.
+the reference passed. The same for clearance since: the controller's lowest minima are
+refined (``verify._refined_quintic_minima``), so the minimum clearance may come out lower than the
+reference's, by at most 1e-3 m when it is not negative (3.0e-6 m seen at 10 ms points,
+1.7e-4 m at 1 s points), never higher.
 """
 
 import copy
@@ -33,11 +36,14 @@ from rpc_planning.core.planning.extrema import derivative_coefficients, derivati
     joint_ranges, polynomial_range
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
-from rpc_planning.core.planning.verify import TOLERANCE, jtc_quintics, published_points, verify
+from rpc_planning.core.planning.verify import TOLERANCE, jtc_evaluate, jtc_quintics, \
+    published_points, verify
 from reference_check import reference_verify
 
 #: How much higher the refined torque of the controller's quintics may come out (of the limit).
 TORQUE_REFINED = 2e-2
+#: How much lower the refined minimum clearance may come out (m).
+CLEARANCE_POLISHED = 1e-3
 SCENES = ['case1_cube', 'case2_cylinder', 'case3_sphere', 't5']
 RANDOM_SCENE = {'waypoints': {'cartesian': [[-0.25, 0.30, 0.42], [0.22, 0.36, 0.38]],
                               'tool_angles': [-np.pi / 2, 0.0]},
@@ -113,7 +119,7 @@ def _same_finding(new, old):
 def test_current_check_gives_the_reference_verdicts(robot):
     verdicts = {True: 0, False: 0}
     violated = set()
-    between = refinements = 0
+    between = refinements = lowered = 0
     for label, evaluator, h, collision in _cases(robot):
         for period in PERIODS:
             spline = evaluator.splines(h[None])
@@ -125,23 +131,34 @@ def test_current_check_gives_the_reference_verdicts(robot):
             refined = refined > 1e-12 or not np.allclose(new.peaks['torque'],
                                                          old.peaks['torque'], rtol=1e-12,
                                                          atol=0.0)
-            if new.ok != old.ok:       # only the refined torque may fail a passed check
-                assert old.ok and refined and new.worst() == 'torque', what
-            if not refined:
+            polished = collision is not None and new.min_clearance != old.min_clearance
+            if polished:
+                lower = old.min_clearance - new.min_clearance
+                # (inside an obstacle FCL's depth is no smooth function; only lower counts)
+                assert 0.0 < lower <= (CLEARANCE_POLISHED if old.min_clearance >= 0 else
+                                       np.inf), what
+                lowered += 1
+            changed = {'torque': refined, 'collision': polished}
+            if new.ok != old.ok:       # only a refined family may fail a passed check
+                assert old.ok and changed.get(new.worst()), what
+            if not (refined or polished):
                 assert new.between_points_only() == old.between_points_only(), what
             assert set(new.violations) == set(old.violations), what
             for family, value in old.violations.items():
-                if family != 'torque' or not refined:
+                bound = {'torque': TORQUE_REFINED, 'collision': CLEARANCE_POLISHED}.get(family)
+                if changed.get(family):
+                    for new_v, old_v in ((new.violations, old.violations),
+                                         (new.spline_violations, old.spline_violations)):
+                        assert -1e-14 <= new_v[family] - old_v[family] <= (
+                            bound if family == 'torque' or old.min_clearance >= 0 else np.inf), \
+                            (what, family)
+                else:
                     assert new.violations[family] == pytest.approx(value, rel=1e-12,
                                                                    abs=1e-14), (what, family)
-                if family == 'torque' and refined:
-                    more = new.spline_violations[family] - old.spline_violations[family]
-                    assert -1e-14 <= more <= TORQUE_REFINED, what
-                else:
                     assert new.spline_violations[family] == pytest.approx(
                         old.spline_violations[family], rel=1e-12, abs=1e-14), (what, family)
-                if value > TOLERANCE and (family != 'torque' or not refined):
-                    _same_finding(new.findings[family], old.findings[family])
+                    if value > TOLERANCE:
+                        _same_finding(new.findings[family], old.findings[family])
                 if value > TOLERANCE:
                     violated.add(family)
             for family, peaks in old.peaks.items():
@@ -154,8 +171,6 @@ def test_current_check_gives_the_reference_verdicts(robot):
                     np.testing.assert_allclose(new.peaks[family], peaks, rtol=1e-12, atol=0)
             if collision is None:
                 assert new.min_clearance is None and old.min_clearance is None
-            else:
-                assert new.min_clearance == old.min_clearance, what
             np.testing.assert_array_equal(new.points.positions, old.points.positions)
             verdicts[old.ok] += 1
             between += bool(old.between_points_only())
@@ -165,6 +180,7 @@ def test_current_check_gives_the_reference_verdicts(robot):
                         'collision'}, violated
     assert between >= 5, between
     assert refinements > 0, refinements
+    assert lowered > 0, lowered
 
 
 def test_one_pass_ranges_are_the_per_order_ranges(robot, rng):
@@ -195,3 +211,58 @@ def test_one_pass_ranges_are_the_per_order_ranges(robot, rng):
             np.testing.assert_array_equal(s_hi, r_hi.argmax(axis=0))
             np.testing.assert_array_equal(x_lo, rx_lo[s_lo, joints])
             np.testing.assert_array_equal(x_hi, rx_hi[s_hi, joints])
+
+
+def _brute_force_minimum(positions_at, duration, collision):
+    """
+    Smallest exact FCL clearance of ``positions_at(t)`` (n,) -> (n, 5) on [0, duration].
+
+    A 0.1 ms grid (exact within 0.1 mm of its minimum), then 1 us around every sample within
+    that 0.1 mm: independent of the final check's grids and refinements.
+    """
+    t = np.linspace(0.0, duration, int(np.ceil(duration / 1e-4)) + 1)
+    c = collision.clearance(positions_at(t), band=1e-4)
+    best = float(c.min())
+    for t0 in t[c <= best + 1e-4]:
+        fine = np.clip(np.linspace(t0 - 1e-4, t0 + 1e-4, 201), 0.0, duration)
+        best = min(best, float(collision.clearance(positions_at(fine), band=0.0).min()))
+    return best
+
+
+@pytest.mark.parametrize('name,scale,degree,period', [
+    ('case2_cylinder', 0.5, 5, 0.2), ('random', 0.5, 7, 0.2), ('random', 1.0, 7, 0.6),
+    ('random', 0.5, 5, 1.0)])
+def test_minimum_clearance_is_the_brute_force_minimum(robot, name, scale, degree, period):
+    """
+    The check's minimum clearance is the brute force's, to 0.1 um.
+
+    Over the spline and the controller's quintics. Before the quintics' minima were refined
+    (``verify._refined_quintic_minima``) it was 8.4, 1.8 and 6.5 um high in the first three
+    cases, and in the last it reported +122 um where the controller's quintic between the two
+    points enters an obstacle by 68 um. (FCL's distance jumps by up to ~3 um along a motion
+    near some contacts, e.g. case3_sphere, so there a brute force and any check differ by
+    that much.)
+    """
+    request = _request(name)
+    result = plan(request, robot)
+    evaluator = TrajectoryEvaluator(robot, np.asarray(result.trajectory['waypoints']),
+                                    degree=degree)
+    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
+                                       enumerate(request['obstacles'])])
+    spline = evaluator.splines(scale * np.diff(result.trajectory['waypoint_times'])[None])
+    checked = verify(evaluator, spline, period, collision)
+    duration = float(spline.duration[0])
+    coeffs, dt = jtc_quintics(checked.points)
+    t_points = checked.points.t
+
+    def spline_at(t):
+        return spline.evaluate(t[None], 0)[0, 0]
+
+    def quintics_at(t):
+        k = np.clip(np.searchsorted(t_points, t, side='right') - 1, 0, dt.size - 1)
+        return jtc_evaluate(coeffs[:, k], dt[k], t_points[k], (t - t_points[k])[:, None], 0)[:, 0]
+
+    truth = min(_brute_force_minimum(spline_at, duration, collision),
+                _brute_force_minimum(quintics_at, duration, collision))
+    assert checked.min_clearance == pytest.approx(truth, abs=1e-7)
+    assert (checked.violations['collision'] > 0) == (truth < 0)

@@ -39,6 +39,10 @@ ACTIVE_TORQUE = 0.9
 ACTIVE_CLEARANCE = 0.01
 #: Largest spacing (s) of the sampled torque and clearance checks, whatever sample_period is.
 CHECK_PERIOD = 0.01
+#: The quintics' clearance minima within this (m) of their lowest sample, per ms of the
+#: sample spacing, are refined (_refined_quintic_minima): the most a sampled minimum can hide
+#: below itself at 2 m/s on both sides.
+MINIMUM_BAND_PER_MS = 1e-3
 
 
 def sample_times(duration, sample_period):
@@ -345,6 +349,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         n_sub = max(4, int(np.ceil(dt.max() / CHECK_PERIOD)))
     x = np.linspace(0.0, 1.0, n_sub + 2)[1:-1][None, :] * dt[:, None]
     clear_all = c_j = None
+    t_jv = c_jv = np.empty(0)
     if collision is not None:
         # The clearance refinement of the spline and the quintics' interior points: each
         # exact at its own minimum (band 0), one bound pass for both.
@@ -356,6 +361,9 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         c_j = both[len(q_near):].reshape(q_c.shape[:-1])
         clear_all = np.concatenate((clearance, np.full(extra.size, np.inf),
                                     both[:len(q_near)]))[None]
+        if seg_c.size:
+            t_jv, c_jv = _refined_quintic_minima(collision, coeffs, dt, t, seg_c, x, c_j,
+                                                 clearance if n_check == t.size else None)
     samples = TrajectorySamples(spline, t_all, states, tau[None], gravity=gravity[None],
                                 clearance=clear_all)
     samples._extrema = probe._extrema
@@ -401,14 +409,18 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     if collision is not None:
         min_clearance = float(np.min(clear_all))
         if seg_c.size:
-            jtc_ev['collision'] = float(-c_j.min())
-            if -c_j.min() > spline_ev['collision']:
-                s, i = np.unravel_index(np.argmin(c_j), c_j.shape)
+            lowest = min(float(c_j.min()), float(c_jv.min()) if c_jv.size else np.inf)
+            jtc_ev['collision'] = -lowest
+            if -lowest > spline_ev['collision']:
+                if c_jv.size and c_jv.min() < c_j.min():
+                    when = float(t_jv[np.argmin(c_jv)])
+                else:
+                    s, i = np.unravel_index(np.argmin(c_j), c_j.shape)
+                    when = float(t[seg_c[s]] + x[seg_c[s], i])
                 findings.worse_between_points(
-                    'collision', excess=float(-c_j.min()),
-                    time=float(t[seg_c[s]] + x[seg_c[s], i]), value=float(c_j.min()),
+                    'collision', excess=-lowest, time=when, value=lowest,
                     family='collision (controller interpolation)')
-            min_clearance = min(min_clearance, float(c_j.min()))
+            min_clearance = min(min_clearance, lowest)
 
     violations = {k: max(0.0, v, jtc_ev.get(k, -np.inf)) for k, v in spline_ev.items()}
     peaks = {}
@@ -451,6 +463,40 @@ def _polished_peak_times(t, ratio):
     k = np.clip(np.argmax(rs, axis=0), 1, ts.size - 2)
     j = np.arange(rs.shape[1])
     return _parabolic_vertex(ts[k - 1], ts[k], ts[k + 1], rs[k - 1, j], rs[k, j], rs[k + 1, j])
+
+
+def _refined_quintic_minima(collision, coeffs, dt, t, seg, x, sampled, at_points=None):
+    """
+    Clearance of the controller's quintics refined around their lowest sampled minima.
+
+    The quintics of segments ``seg`` were sampled at the local times ``x`` (n_seg, n_sub),
+    giving ``sampled`` (n_seg, n_sub); ``at_points`` (n,) is the clearance at the points
+    themselves (through which the quintics pass) when known. Every local minimum in time
+    within :data:`MINIMUM_BAND_PER_MS` per ms of spacing of the lowest gets samples on both
+    sides as fine as the spline's refinement, exact at their minimum: 2 ms between
+    interior samples missed a minimum by 3 um (10 ms, on sparse points, missed a 68 um
+    penetration that lasted 4 ms).
+
+    Returns
+    -------
+    t : ndarray, shape (m,)
+    clearance : ndarray, shape (m,)
+
+    """
+    times = (t[seg][:, None] + x[seg]).ravel()
+    values = sampled.ravel()
+    if at_points is not None:
+        times, values = np.concatenate((times, t)), np.concatenate((values, at_points))
+    order = np.argsort(times, kind='stable')
+    times, values = times[order], values[order]
+    spacing = float(np.max(x[seg, 0]))
+    minima = _local_peaks(-values, -(values.min() + MINIMUM_BAND_PER_MS * 1e3 * spacing))
+    # As fine as the spline's refinement (CHECK_PERIOD / REFINE), not finer: each sample
+    # near a minimum costs an FCL call or two.
+    t_fine = _refine_times(times, minima, n=int(np.ceil(spacing * REFINE / CHECK_PERIOD)))
+    k = np.clip(np.searchsorted(t, t_fine, side='right') - 1, 0, dt.size - 1)
+    q = jtc_evaluate(coeffs[:, k], dt[k], t[k], (t_fine - t[k])[:, None], 0)[:, 0]
+    return t_fine, collision.clearance(q, band=0.0)
 
 
 def _jtc_torques(robot, coeffs, dt, t, seg, x, torque_max):
