@@ -379,6 +379,50 @@ def test_violation_only_between_points_is_refused_with_a_sample_period(robot):
     assert periods == [0.2, 0.1, 0.05]            # no re-optimisation was tried
 
 
+def test_controller_range_excess_is_located_where_the_controller_leaves_the_range(robot):
+    """
+    A refusal for the controller's joint range names the controller's excess, not the spline's.
+
+    A random scene of the session-8 red team at 0.5 s points: the quintic joint_trajectory_
+    controller interpolates takes d3 below its lower limit 0 between two points, while the
+    spline stays inside. The refusal quoted the spline's finding (an excess of -9.45e-11 %
+    at the wrong time); now the finding is the quintics' own lowest d3, which a 10 us
+    sampling of them confirms.
+    """
+    from rpc_planning.core.errors import Status
+    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+    from rpc_planning.core.planning.pipeline import plan
+    from rpc_planning.core.planning.verify import jtc_at, jtc_quintics
+    request = {'waypoints': {'cartesian': [[0.181147, 0.266254, 0.307469],
+                                           [-0.441738, 0.219355, 0.451585]],
+                             'tool_angles': [-np.pi / 2, 0.0]},
+               'obstacles': [
+                   {'id': 'o0', 'type': 'cube', 'position': [-0.072142, 0.259118, 0.306356],
+                    'edge': 0.051321},
+                   {'id': 'o1', 'type': 'sphere', 'position': [-0.269353, 0.318547, 0.466641],
+                    'radius': 0.052885},
+                   {'id': 'o2', 'type': 'cylinder', 'position': [0.076602, 0.304022, 0.406905],
+                    'radius': 0.060764, 'height': 0.151911}],
+               'options': {'seed': 0, 'degree': 5, 'sample_period': 0.5}}
+    result = plan(request, robot)
+    assert result.status is Status.INFEASIBLE
+    assert 'joint_limits (controller interpolation) by 0.' in result.message, result.message
+    evaluator = TrajectoryEvaluator(robot, np.asarray(result.trajectory['waypoints']))
+    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
+                                       enumerate(request['obstacles'])])
+    found = verify(evaluator, result.spline, 0.5, collision).findings['joint_limits']
+    coeffs, dt = jtc_quintics(result.points)
+    t_points = result.points.t
+    t = np.linspace(0.0, t_points[-1], int(t_points[-1] / 1e-5) + 1)
+    d3 = jtc_at(coeffs, dt, t_points, t)[:, 2]
+    lower, upper = robot.joint_limits
+    assert found.joint == 2 and found.limit == lower[2]
+    assert found.value == pytest.approx(d3.min(), abs=1e-10)
+    assert found.time == pytest.approx(t[np.argmin(d3)], abs=1e-4)
+    assert found.excess == pytest.approx((lower[2] - d3.min()) / (upper[2] - lower[2]),
+                                         rel=1e-6)
+
+
 class _FlagsASegment:
     """A joint-space range around theta1 = -0.45, between T5's waypoints 1 and 2."""
 

@@ -215,7 +215,10 @@ def test_default_plan_never_violates_between_samples(robot, default_plans, name)
 
     The published trajectory of the default keeps every limit (velocity, Stribeck minimum
     speed, acceleration, jerk, torque, joint range) and a positive FCL clearance on a 0.1 ms
-    grid, 100x denser than the dense re-check and ~200x denser than the optimiser.
+    grid, 100x denser than the dense re-check and ~200x denser than the optimiser; and the
+    report's minimum clearance is that grid's to 1 um. (Either may be the lower: the final
+    check polishes its minima between the grid's samples, and FCL's distance itself jumps by
+    7.5 um along case1_cube's motion, so the two can land on opposite sides of a jump.)
     """
     result = default_plans[name]
     if not result.ok:
@@ -227,7 +230,7 @@ def test_default_plan_never_violates_between_samples(robot, default_plans, name)
     assert not violations, violations
     assert clearance > 0.0
     if obstacles:
-        assert clearance <= result.min_clearance_m + 1e-12
+        assert result.min_clearance_m == pytest.approx(clearance, abs=1e-6)
 
 
 def test_fine_recheck_tightens_active_limits(robot):

@@ -20,7 +20,9 @@ most 2e-2 of the limit (4e-3 seen, at 0.2 s points), never lower, and may then f
 the reference passed. The same for clearance since: the controller's lowest minima are
 refined (``verify._refined_quintic_minima``), so the minimum clearance may come out lower than the
 reference's, by at most 1e-3 m when it is not negative (3.0e-6 m seen at 10 ms points,
-1.7e-4 m at 1 s points), never higher.
+1.7e-4 m at 1 s points), never higher. And a joint-range excess that only the controller's
+interpolation has is located where the controller leaves the range (the reference quoted
+the spline's finding, with a negative excess, in the refusal).
 """
 
 import copy
@@ -36,7 +38,7 @@ from rpc_planning.core.planning.extrema import derivative_coefficients, derivati
     joint_ranges, polynomial_range
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
-from rpc_planning.core.planning.verify import TOLERANCE, jtc_evaluate, jtc_quintics, \
+from rpc_planning.core.planning.verify import TOLERANCE, jtc_at, jtc_quintics, \
     published_points, verify
 from reference_check import reference_verify
 
@@ -119,7 +121,7 @@ def _same_finding(new, old):
 def test_current_check_gives_the_reference_verdicts(robot):
     verdicts = {True: 0, False: 0}
     violated = set()
-    between = refinements = lowered = 0
+    between = refinements = lowered = relocated = 0
     for label, evaluator, h, collision in _cases(robot):
         for period in PERIODS:
             spline = evaluator.splines(h[None])
@@ -157,7 +159,13 @@ def test_current_check_gives_the_reference_verdicts(robot):
                                                                    abs=1e-14), (what, family)
                     assert new.spline_violations[family] == pytest.approx(
                         old.spline_violations[family], rel=1e-12, abs=1e-14), (what, family)
-                    if value > TOLERANCE:
+                    if value > TOLERANCE and family == 'joint_limits' and \
+                            new.findings[family].family.endswith('(controller interpolation)'):
+                        # Deliberate: the controller's range excess is located where the
+                        # controller leaves the range (the reference kept the spline's).
+                        assert new.findings[family].excess == pytest.approx(value, rel=1e-9)
+                        relocated += 1
+                    elif value > TOLERANCE:
                         _same_finding(new.findings[family], old.findings[family])
                 if value > TOLERANCE:
                     violated.add(family)
@@ -181,6 +189,7 @@ def test_current_check_gives_the_reference_verdicts(robot):
     assert between >= 5, between
     assert refinements > 0, refinements
     assert lowered > 0, lowered
+    assert relocated > 0, relocated
 
 
 def test_one_pass_ranges_are_the_per_order_ranges(robot, rng):
@@ -259,8 +268,7 @@ def test_minimum_clearance_is_the_brute_force_minimum(robot, name, scale, degree
         return spline.evaluate(t[None], 0)[0, 0]
 
     def quintics_at(t):
-        k = np.clip(np.searchsorted(t_points, t, side='right') - 1, 0, dt.size - 1)
-        return jtc_evaluate(coeffs[:, k], dt[k], t_points[k], (t - t_points[k])[:, None], 0)[:, 0]
+        return jtc_at(coeffs, dt, t_points, t)
 
     truth = min(_brute_force_minimum(spline_at, duration, collision),
                 _brute_force_minimum(quintics_at, duration, collision))

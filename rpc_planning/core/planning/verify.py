@@ -164,6 +164,17 @@ def jtc_evaluate(coeffs, dt, t_seg, x, order):
     return out
 
 
+def jtc_at(coeffs, dt, t, times, order=0):
+    """
+    Evaluate derivative ``order`` of the controller's quintics at absolute times.
+
+    ``coeffs``, ``dt`` from :func:`jtc_quintics` of points at times ``t`` (n,); ``times``
+    (k,) in [t[0], t[-1]]. Returns shape (k, n_joints).
+    """
+    k = np.clip(np.searchsorted(t, times, side='right') - 1, 0, dt.size - 1)
+    return jtc_evaluate(coeffs[:, k], dt[k], t[k], (times - t[k])[:, None], order)[:, 0]
+
+
 @dataclasses.dataclass
 class Verification:
     """
@@ -361,9 +372,37 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         c_j = both[len(q_near):].reshape(q_c.shape[:-1])
         clear_all = np.concatenate((clearance, np.full(extra.size, np.inf),
                                     both[:len(q_near)]))[None]
+        dense = n_check == t.size
         if seg_c.size:
             t_jv, c_jv = _refined_quintic_minima(collision, coeffs, dt, t, seg_c, x, c_j,
-                                                 clearance if n_check == t.size else None)
+                                                 clearance if dense else None)
+        # Then the lowest minimum of each, polished by a parabolic step through it and its
+        # neighbours in time, all three exact: 0.625 ms apart, a sharp minimum (300 m/s**2
+        # past a cube) was sampled 6.5 um high (the red team of docs/reliability.md).
+
+        def on_spline(times):
+            return spline.evaluate(times[None], 0)[0, 0]
+
+        def on_quintics(times):
+            return jtc_at(coeffs, dt, t, times)
+
+        sources = [(on_spline, np.concatenate((t_check, t_all[0, n_check + extra.size:])),
+                    np.concatenate((clearance, both[:len(q_near)])))]
+        if seg_c.size:
+            sources.append((on_quintics, np.concatenate(
+                ((t[seg_c][:, None] + x[seg_c]).ravel(), t_jv) + ((t,) if dense else ())),
+                np.concatenate((c_j.ravel(), c_jv) + ((clearance,) if dense else ()))))
+        (t_sp, c_sp), *quintics = _polished_minima(collision, sources)
+        polish = spline.evaluate(t_sp[None], 3)
+        t_all = np.concatenate((t_all, t_sp[None]), axis=1)
+        states = np.concatenate((states, polish), axis=2)
+        tau = np.concatenate((tau, robot.inverse_dynamics(polish[0, 0], polish[1, 0],
+                                                          polish[2, 0])))
+        gravity = np.concatenate((gravity, gravity_torques(robot, polish[0, 0])))
+        clear_all = np.concatenate((clear_all[0], c_sp))[None]
+        if quintics:
+            t_jv, c_jv = np.concatenate((t_jv, quintics[0][0])), \
+                np.concatenate((c_jv, quintics[0][1]))
     samples = TrajectorySamples(spline, t_all, states, tau[None], gravity=gravity[None],
                                 clearance=clear_all)
     samples._extrema = probe._extrema
@@ -382,6 +421,18 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
     lo, hi = ranges[0][:2]
     over = np.maximum((hi - upper) / (upper - lower), (lower - lo) / (upper - lower))
     jtc_ev['joint_limits'] = float(over.max())
+    if jtc_ev['joint_limits'] > spline_ev['joint_limits']:
+        # Where the controller leaves the range (the spline's finding would be quoted, with a
+        # negative excess, in the refusal: red team, docs/reliability.md).
+        j = int(np.argmax(over))
+        s_lo, s_hi, x_lo, x_hi = ranges[0][2:]
+        above = hi[j] - upper[j] >= lower[j] - lo[j]
+        k, xk = (s_hi[j], x_hi[j]) if above else (s_lo[j], x_lo[j])
+        findings.worse_between_points(
+            'joint_limits', excess=jtc_ev['joint_limits'], joint=j, time=float(t[k] + xk),
+            value=float(hi[j] if above else lo[j]),
+            limit=float(upper[j] if above else lower[j]),
+            family='joint_limits (controller interpolation)')
     for (lo, hi, s_lo, s_hi, x_lo, x_hi), (name, limit) in zip(ranges[1:], (
             ('velocity', lim.velocity_max), ('acceleration', lim.acceleration_max),
             ('jerk', lim.jerk_max))):
@@ -465,6 +516,51 @@ def _polished_peak_times(t, ratio):
     return _parabolic_vertex(ts[k - 1], ts[k], ts[k + 1], rs[k - 1, j], rs[k, j], rs[k + 1, j])
 
 
+def _polished_minima(collision, sources):
+    """
+    Polish the lowest clearance minimum of each sampled motion by one parabolic step.
+
+    Each source is ``(positions_at, t, values)``: ``positions_at(times (k,)) -> (k, n_j)``
+    and its clearance samples at ``t`` (n,), exact at their minimum. The minimum's
+    neighbours in time are computed exactly (one FCL pass for all sources), then the vertex
+    of the parabola through the three (another).
+
+    Returns
+    -------
+    list of (t, c) per source: the neighbours and the vertex, each (3,) (empty with fewer
+    than 3 distinct times), true samples of the motion.
+
+    """
+    picks = []
+    for positions_at, t, values in sources:
+        ts, first = np.unique(t, return_index=True)
+        if ts.size < 3:
+            picks.append(None)
+            continue
+        vs = np.asarray(values)[first]
+        k = int(np.clip(np.argmin(vs), 1, ts.size - 2))
+        picks.append((positions_at, ts[k - 1:k + 2], vs[k]))
+    live = [pick for pick in picks if pick is not None]
+    out = [(np.empty(0), np.empty(0))] * len(sources)
+    if not live:
+        return out
+    sides = collision.clearance(np.concatenate(
+        [at(times[[0, 2]]) for at, times, _ in live])).reshape(-1, 2)
+    vertex = np.array([_parabolic_vertex(times[0], times[1], times[2], -side[0], -v_0,
+                                         -side[1])
+                       for (_, times, v_0), side in zip(live, sides)])
+    at_vertex = collision.clearance(np.concatenate(
+        [at(vertex[i:i + 1]) for i, (at, _, _) in enumerate(live)]))
+    i = 0
+    for n, pick in enumerate(picks):
+        if pick is not None:
+            times = pick[1]
+            out[n] = (np.array([times[0], times[2], vertex[i]]),
+                      np.array([sides[i, 0], sides[i, 1], at_vertex[i]]))
+            i += 1
+    return out
+
+
 def _refined_quintic_minima(collision, coeffs, dt, t, seg, x, sampled, at_points=None):
     """
     Clearance of the controller's quintics refined around their lowest sampled minima.
@@ -494,9 +590,7 @@ def _refined_quintic_minima(collision, coeffs, dt, t, seg, x, sampled, at_points
     # As fine as the spline's refinement (CHECK_PERIOD / REFINE), not finer: each sample
     # near a minimum costs an FCL call or two.
     t_fine = _refine_times(times, minima, n=int(np.ceil(spacing * REFINE / CHECK_PERIOD)))
-    k = np.clip(np.searchsorted(t, t_fine, side='right') - 1, 0, dt.size - 1)
-    q = jtc_evaluate(coeffs[:, k], dt[k], t[k], (t_fine - t[k])[:, None], 0)[:, 0]
-    return t_fine, collision.clearance(q, band=0.0)
+    return t_fine, collision.clearance(jtc_at(coeffs, dt, t, t_fine), band=0.0)
 
 
 def _jtc_torques(robot, coeffs, dt, t, seg, x, torque_max):
