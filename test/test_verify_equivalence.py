@@ -274,3 +274,30 @@ def test_minimum_clearance_is_the_brute_force_minimum(robot, name, scale, degree
                 _brute_force_minimum(quintics_at, duration, collision))
     assert checked.min_clearance == pytest.approx(truth, abs=1e-7)
     assert (checked.violations['collision'] > 0) == (truth < 0)
+
+
+def test_a_sharp_clearance_minimum_is_polished(robot):
+    """
+    A sharp, smooth clearance minimum is found to 0.1 um, not to the refinement's spacing.
+
+    Table 6.1 case 2 with its cube grown to an edge of 0.19542777698752276 m (a red-team
+    variant; at 0.195428 the plan differs), at degree 7: the motion passes the cube 0.54 mm
+    away with a clearance curvature of about 300 m/s**2. Sampled 0.625 ms apart, the check's
+    minimum was 6.5 um above the brute force's; the parabolic step of
+    ``verify._polished_minima`` finds it (4e-10).
+    """
+    request = _request('case2_cube')
+    request['obstacles'][0]['edge'] = 0.19542777698752276
+    request['options'].update(degree=7, sample_period=0.01)
+    result = plan(request, robot)
+    assert result.ok, result.message
+    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
+                                       enumerate(request['obstacles'])])
+    coeffs, dt = jtc_quintics(result.points)
+    duration = float(result.spline.duration[0])
+    truth = min(_brute_force_minimum(lambda t: result.spline.evaluate(t[None], 0)[0, 0],
+                                     duration, collision),
+                _brute_force_minimum(lambda t: jtc_at(coeffs, dt, result.points.t, t),
+                                     duration, collision))
+    assert 4e-4 < truth < 7e-4
+    assert result.min_clearance_m == pytest.approx(truth, abs=1e-7)
