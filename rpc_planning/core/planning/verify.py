@@ -389,9 +389,7 @@ def verify(evaluator, spline, sample_period, collision=None, index=0):
         sources = [(on_spline, np.concatenate((t_check, t_all[0, n_check + extra.size:])),
                     np.concatenate((clearance, both[:len(q_near)])))]
         if seg_c.size:
-            sources.append((on_quintics, np.concatenate(
-                ((t[seg_c][:, None] + x[seg_c]).ravel(), t_jv) + ((t,) if dense else ())),
-                np.concatenate((c_j.ravel(), c_jv) + ((clearance,) if dense else ()))))
+            sources.append((on_quintics, t_jv, c_jv))
         (t_sp, c_sp), *quintics = _polished_minima(collision, sources)
         polish = spline.evaluate(t_sp[None], 3)
         t_all = np.concatenate((t_all, t_sp[None]), axis=1)
@@ -576,6 +574,7 @@ def _refined_quintic_minima(collision, coeffs, dt, t, seg, x, sampled, at_points
     Returns
     -------
     t : ndarray, shape (m,)
+        Every sample of the quintics: the given ones, the points (when known), the refined.
     clearance : ndarray, shape (m,)
 
     """
@@ -590,7 +589,8 @@ def _refined_quintic_minima(collision, coeffs, dt, t, seg, x, sampled, at_points
     # As fine as the spline's refinement (CHECK_PERIOD / REFINE), not finer: each sample
     # near a minimum costs an FCL call or two.
     t_fine = _refine_times(times, minima, n=int(np.ceil(spacing * REFINE / CHECK_PERIOD)))
-    return t_fine, collision.clearance(jtc_at(coeffs, dt, t, t_fine), band=0.0)
+    return (np.concatenate((times, t_fine)), np.concatenate(
+        (values, collision.clearance(jtc_at(coeffs, dt, t, t_fine), band=0.0))))
 
 
 def _jtc_torques(robot, coeffs, dt, t, seg, x, torque_max):
