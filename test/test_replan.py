@@ -186,3 +186,52 @@ def test_report_schema_enums_are_the_status_values():
     moveit_range = set(range(-31, 0)) | {1, 99999}
     assert Status.INVALID_INPUT.value not in moveit_range
     assert Status.INFEASIBLE.value not in moveit_range
+
+
+#: A replan the node makes (bench/bench_online.py's blocked replans, random scene 19 of seed
+#: 2615): a 2 cm sphere on the motion ahead, the robot 30 % of the way along its old
+#: trajectory, moving at 1.1 rad/s on theta1 and -0.36 m/s on d3.
+MOVING_START_REPLAN = {
+    'request': {
+        'waypoints': {'cartesian': [[0.44424605497957315, 0.12741083910799514, 0.2425777698285401],
+                                    [-0.4323736146646897, 0.1480737881520435, 0.5155308771714091]],
+                      'tool_angles': [-1.5707963267948966, 0.0]},
+        'obstacles': [
+            {'id': 'o0', 'type': 'sphere', 'radius': 0.03644289528778118,
+             'position': [-0.2697114079497393, 0.38194969804070755, 0.4218531216898362]},
+            {'id': 'o1', 'type': 'cube', 'edge': 0.06284342839995398,
+             'position': [-0.25321024527627517, 0.40596213893185173, 0.4323908338974002]},
+            {'id': 'blocking', 'type': 'sphere', 'radius': 0.02,
+             'position': [0.02219779459477628, 0.2077322766392173, 0.36373501932182895]}],
+        'options': {'seed': 0}},
+    'q': [-1.0204894035338394, 0.19454178576836828, 0.16994925964848304, -1.570796326794898, 0.0],
+    'derivatives': [[1.1386875012868607, 0.11346921207205048, -0.35586490171938356, 0.0, 0.0],
+                    [2.8139850252937966, 0.29134030894159607, -0.4624337212295807, 0.0, 0.0],
+                    [-0.36907819111714546, 0.041340102580734034, 3.09592618639413, 0.0, 0.0]]}
+
+
+def test_a_replan_from_a_moving_state_adds_via_points_when_no_timing_fits(robot, monkeypatch):
+    """
+    From a moving state the path's few points leave the spline no room: via points plan it.
+
+    The path stage gives a 3-point path; from the start's velocity, acceleration and jerk no
+    timing keeps d2 within its range (the closest candidate leaves it by 3.9 %). Halving every
+    segment once plans it, with the start state as the trajectory's first point. Without the
+    via rounds (``VIA_ROUNDS`` 0) the same replan is INFEASIBLE: the test can fail.
+    """
+    from rpc_planning.core.errors import Status
+    from rpc_planning.core.planning import pipeline
+    case = MOVING_START_REPLAN
+    start_state = {'q': np.array(case['q']), 'derivatives': np.array(case['derivatives'])}
+    result = plan(case['request'], robot, start_state=start_state)
+    assert result.ok, result.message
+    assert any('on every segment' in r for r in result.algorithm['repairs'])
+    assert len(result.trajectory['waypoints']) == 5
+    np.testing.assert_allclose(result.trajectory['positions'][0], case['q'], atol=1e-12)
+    np.testing.assert_allclose(result.trajectory['velocities'][0], case['derivatives'][0],
+                               atol=1e-9)
+    assert result.min_clearance_m > 0.0
+    monkeypatch.setattr(pipeline, 'VIA_ROUNDS', 0)
+    refused = plan(case['request'], robot, start_state=start_state)
+    assert refused.status is Status.INFEASIBLE
+    assert 'joint_limits' in refused.message and 'rpc_joint2' in refused.message

@@ -26,6 +26,8 @@ the spline's finding, with a negative excess, in the refusal).
 """
 
 import copy
+import json
+import os
 
 import numpy as np
 import pytest
@@ -238,6 +240,23 @@ def _brute_force_minimum(positions_at, duration, collision):
     return best
 
 
+def retimed_case(robot, name, scale, degree, period):
+    """
+    Plan scene ``name``, retime its spline by ``scale`` at ``degree``, check it at ``period``.
+
+    Returns (spline, collision model, ``verify``'s Verification): sparse points and fast
+    motions where the check's own refinement of the clearance matters.
+    """
+    request = _request(name)
+    result = plan(request, robot)
+    evaluator = TrajectoryEvaluator(robot, np.asarray(result.trajectory['waypoints']),
+                                    degree=degree)
+    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
+                                       enumerate(request['obstacles'])])
+    spline = evaluator.splines(scale * np.diff(result.trajectory['waypoint_times'])[None])
+    return spline, collision, verify(evaluator, spline, period, collision)
+
+
 @pytest.mark.parametrize('name,scale,degree,period', [
     ('case2_cylinder', 0.5, 5, 0.2), ('random', 0.5, 7, 0.2), ('random', 1.0, 7, 0.6),
     ('random', 0.5, 5, 1.0)])
@@ -252,14 +271,7 @@ def test_minimum_clearance_is_the_brute_force_minimum(robot, name, scale, degree
     near some contacts, e.g. case3_sphere, so there a brute force and any check differ by
     that much.)
     """
-    request = _request(name)
-    result = plan(request, robot)
-    evaluator = TrajectoryEvaluator(robot, np.asarray(result.trajectory['waypoints']),
-                                    degree=degree)
-    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
-                                       enumerate(request['obstacles'])])
-    spline = evaluator.splines(scale * np.diff(result.trajectory['waypoint_times'])[None])
-    checked = verify(evaluator, spline, period, collision)
+    spline, collision, checked = retimed_case(robot, name, scale, degree, period)
     duration = float(spline.duration[0])
     coeffs, dt = jtc_quintics(checked.points)
     t_points = checked.points.t
@@ -276,28 +288,50 @@ def test_minimum_clearance_is_the_brute_force_minimum(robot, name, scale, degree
     assert (checked.violations['collision'] > 0) == (truth < 0)
 
 
-def test_a_sharp_clearance_minimum_is_polished(robot):
+#: A frozen trajectory with a sharp clearance minimum (test/data/; how it was made is in it).
+SHARP_MINIMUM = os.path.join(os.path.dirname(__file__), 'data', 'sharp_clearance_minimum.json')
+
+
+def sharp_minimum_case(robot):
+    """
+    Return the frozen sharp-minimum trajectory: (evaluator, spline, collision, period).
+
+    Frozen, not planned: the plan of the same request differs between machines (0.54 mm
+    from the cube on one, 0.76 mm on another), and the test is of the check, not the planner.
+    """
+    with open(SHARP_MINIMUM, encoding='utf-8') as stream:
+        case = json.load(stream)
+    evaluator = TrajectoryEvaluator(robot, np.asarray(case['waypoints']), degree=case['degree'])
+    spline = evaluator.splines(np.asarray(case['intervals'])[None])
+    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
+                                       enumerate(case['obstacles'])])
+    return evaluator, spline, collision, case['sample_period']
+
+
+def test_a_sharp_clearance_minimum_is_polished(robot, monkeypatch):
     """
     A sharp, smooth clearance minimum is found to 0.1 um, not to the refinement's spacing.
 
-    Table 6.1 case 2 with its cube grown to an edge of 0.19542777698752276 m (a red-team
-    variant; at 0.195428 the plan differs), at degree 7: the motion passes the cube 0.54 mm
-    away with a clearance curvature of about 300 m/s**2. Sampled 0.625 ms apart, the check's
-    minimum was 6.5 um above the brute force's; the parabolic step of
-    ``verify._polished_minima`` finds it (4e-10).
+    Table 6.1 case 2 with its cube grown to an edge of 0.19553 m, at degree 7 (frozen,
+    :func:`sharp_minimum_case`): the motion passes the cube 0.47 mm away. Sampled 0.625 ms
+    apart, the check's minimum is 3.9 um above the brute force's; the parabolic step of
+    ``verify._polished_minima`` finds it (2 nm). (The red team's first case, 6.5 um high, was
+    a plan that this machine no longer makes.)
     """
-    request = _request('case2_cube')
-    request['obstacles'][0]['edge'] = 0.19542777698752276
-    request['options'].update(degree=7, sample_period=0.01)
-    result = plan(request, robot)
-    assert result.ok, result.message
-    collision = CollisionModel(robot, [obstacle_from_dict(e, i) for i, e in
-                                       enumerate(request['obstacles'])])
-    coeffs, dt = jtc_quintics(result.points)
-    duration = float(result.spline.duration[0])
-    truth = min(_brute_force_minimum(lambda t: result.spline.evaluate(t[None], 0)[0, 0],
+    from rpc_planning.core.planning import verify as verify_module
+    evaluator, spline, collision, period = sharp_minimum_case(robot)
+    checked = verify(evaluator, spline, period, collision)
+    assert not any(checked.violations.values()), checked.violations
+    coeffs, dt = jtc_quintics(checked.points)
+    duration = float(spline.duration[0])
+    truth = min(_brute_force_minimum(lambda t: spline.evaluate(t[None], 0)[0, 0],
                                      duration, collision),
-                _brute_force_minimum(lambda t: jtc_at(coeffs, dt, result.points.t, t),
+                _brute_force_minimum(lambda t: jtc_at(coeffs, dt, checked.points.t, t),
                                      duration, collision))
-    assert 4e-4 < truth < 7e-4
-    assert result.min_clearance_m == pytest.approx(truth, abs=1e-7)
+    assert 4e-4 < truth < 5e-4
+    assert checked.min_clearance == pytest.approx(truth, abs=1e-7)
+    # Without the polish the sampled minimum is microns high: the test can fail.
+    monkeypatch.setattr(verify_module, '_polished_minima',
+                        lambda collision, sources: [(np.empty(0), np.empty(0))] * len(sources))
+    unpolished = verify(evaluator, spline, period, collision).min_clearance
+    assert unpolished - truth > 2e-6

@@ -266,16 +266,15 @@ def _plan(context, request):
     via = []
     for _ in range(VIA_ROUNDS + 1):
         result = _optimise_with_ranges(context)
-        contact = getattr(result, 'contact_time', None)
-        if result.failure is not Failure.DENSE_COLLISION or contact is None:
+        around = _via_target(context, result)
+        if around is None:
             break
-        denser, added = _via_points(context.waypoints, result.trajectory['waypoint_times'],
-                                    contact)
+        denser, added = _via_points(context.waypoints, *around[:2])
         if len(denser) > validation.MAX_PATH_POINTS:
             break
         context.waypoints = denser
         via.append(f'{added} via points (midpoints of the verified joint-space segments) '
-                   f'around the contact at t = {contact:.4f} s')
+                   f'{around[2]}')
     if via and result.algorithm is not None:
         result.algorithm['repairs'] = via + list(result.algorithm.get('repairs', []))
     return result
@@ -287,16 +286,50 @@ VIA_ROUNDS = 2
 WARM_RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED)
 
 
+def _via_target(context, result):
+    """
+    Return (waypoint times, time, what) to add via points around, or None.
+
+    Two failures are repaired so:
+
+    - a contact the final check finds: the segments around it are halved;
+    - for a replan from a moving state, no feasible timing at all: every segment is halved
+      (time None). The start's velocity, acceleration and jerk fix the first span's shape,
+      and on a path of two to four points the spline cannot absorb them within the joint
+      ranges. On random scenes with a sphere on the motion ahead, 6 of 201 such replans
+      failed INFEASIBLE (d2 or d3 leaving its range) where a plan from rest on the same path
+      needs no via point; halving only the segments around the closest candidate's violation
+      planned 5 of them (and moved the violation elsewhere in the last), halving every segment
+      once or twice plans all but one (bench/bench_online.py's blocked replans).
+    """
+    if result.failure is Failure.DENSE_COLLISION:
+        contact = getattr(result, 'contact_time', None)
+        if contact is not None:
+            return (result.trajectory['waypoint_times'], contact,
+                    f'around the contact at t = {contact:.4f} s')
+    elif result.failure is Failure.NO_FEASIBLE_TRAJECTORY and \
+            context.start_derivatives is not None and \
+            np.any(context.start_derivatives != 0.0) and \
+            getattr(result, 'violation_time', None) is not None:
+        return (None, None, 'on every segment: no timing met the limits from the moving '
+                f'start ({result.violation_time:.4f} s in, the closest candidate)')
+    return None
+
+
 def _via_points(q_way, times, contact):
     """
     Insert the midpoints of the segments around a contact into the waypoints.
 
     The segment holding time ``contact`` (waypoint times ``times``) and its two neighbours are
-    halved. Returns the new waypoints (n + added, 5) and the number added.
+    halved; every segment when ``contact`` is None. Returns the new waypoints (n + added, 5)
+    and the number added.
     """
     q_way = np.asarray(q_way, float)
-    k = int(np.clip(np.searchsorted(times, contact) - 1, 0, len(q_way) - 2))
-    halve = np.arange(max(k - 1, 0), min(k + 2, len(q_way) - 1))
+    if contact is None:
+        halve = np.arange(len(q_way) - 1)
+    else:
+        k = int(np.clip(np.searchsorted(times, contact) - 1, 0, len(q_way) - 2))
+        halve = np.arange(max(k - 1, 0), min(k + 2, len(q_way) - 1))
     mids = 0.5 * (q_way[halve] + q_way[halve + 1])
     return np.insert(q_way, halve + 1, mids, axis=0), int(halve.size)
 
@@ -381,9 +414,9 @@ def _optimise(context, inflate):
     if result.x is None or not result.feasible:
         timed_out = result.stop_reason is optim.StopReason.TIME_BUDGET
         status = Status.TIMED_OUT if timed_out else Status.INFEASIBLE
-        worst, ranges_only = '', False
+        worst, ranges_only, violation_time = '', False, None
         if result.x is not None:
-            closest = describe_candidate(evaluator, problem.to_intervals(result.x))
+            closest, violation_time = describe_candidate(evaluator, problem.to_intervals(result.x))
             worst = f'; the closest candidate violates {closest}'
             margins = evaluator(problem.to_intervals(result.x)[None]).margins
             ranges_only = bool(checks) and not timed_out and all(
@@ -394,6 +427,8 @@ def _optimise(context, inflate):
                                 Failure.NO_FEASIBLE_TRAJECTORY, timing=timing,
                                 algorithm=algorithm)
         failed.ranges_only = ranges_only
+        # When the closest candidate is worst (_plan's via points for a moving start).
+        failed.violation_time = violation_time
         return failed
     h = problem.to_intervals(result.x)
     with budget.stage('the dense re-check'):

@@ -190,20 +190,37 @@ def _refuse_between_points(evaluator, h, sample_period, collision, check, ver, r
 
 
 def describe_candidate(evaluator, h):
-    """Which families the optimiser's candidate h violates, where and by how much."""
+    """
+    Say which families the optimiser's candidate h violates, where and by how much.
+
+    Returns
+    -------
+    text : str
+        The violated families (and those within their back-off), for the refusal.
+    worst_time : float or None
+        When the largest violation happens (s from the start) of a family that slowing down
+        does not fix (joint range, collision: ``scale_order`` None), else of any; None when
+        the evaluator's samples violate nothing.
+
+    """
     samples = evaluator.sample(np.atleast_2d(h))
     names = list(evaluator.robot.joint_names)
-    parts, backed_off = [], []
+    parts, backed_off, worst = [], [], None
     for c in evaluator.constraints:
         margin = float(c.margin(samples)[0])
         if margin > TOLERANCE:
-            parts.append(c.locate(samples).describe(names))
+            finding = c.locate(samples)
+            parts.append(finding.describe(names))
+            rank = (c.scale_order is None, finding.excess)
+            if worst is None or rank > worst[0]:
+                worst = rank, finding
         elif margin + c.backoff > TOLERANCE:
             backed_off.append(f'{c.name} (within {100 * c.backoff:.2g} % of its limit, the '
                               "optimiser's back-off)")
+    worst_time = None if worst is None else float(worst[1].time)
     if parts or backed_off:
-        return '; '.join(parts + backed_off)
+        return '; '.join(parts + backed_off), worst_time
     # The compiled optimiser samples more finely than the evaluator (red-team: "violates none
     # violated" for a torque the kernel saw 0.45 % over).
     return ("a limit between the evaluator's samples (the optimiser's finer samples found "
-            'it)')
+            'it)'), None
