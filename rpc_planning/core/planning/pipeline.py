@@ -282,6 +282,9 @@ def _plan(context, request):
 
 #: Rounds of via points around a contact the final check finds (_plan, _via_points).
 VIA_ROUNDS = 2
+#: A path from a moving start that no timing fits is densified while it has fewer points
+#: (_via_target).
+MOVING_START_POINTS = 5
 #: Statuses after which a warm replan is planned again cold (plan).
 WARM_RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED)
 
@@ -293,14 +296,14 @@ def _via_target(context, result):
     Two failures are repaired so:
 
     - a contact the final check finds: the segments around it are halved;
-    - for a replan from a moving state, no feasible timing at all: every segment is halved
-      (time None). The start's velocity, acceleration and jerk fix the first span's shape,
-      and on a path of two to four points the spline cannot absorb them within the joint
-      ranges. On random scenes with a sphere on the motion ahead, 6 of 201 such replans
-      failed INFEASIBLE (d2 or d3 leaving its range) where a plan from rest on the same path
-      needs no via point; halving only the segments around the closest candidate's violation
-      planned 5 of them (and moved the violation elsewhere in the last), halving every segment
-      once or twice plans all but one (bench/bench_online.py's blocked replans).
+    - for a replan from a moving state, no feasible timing at all on a path of fewer than
+      :data:`MOVING_START_POINTS` points: every segment is halved (time None). The start's
+      velocity, acceleration and jerk fix the first span's shape, and through two to four
+      points the spline cannot absorb them within the joint ranges. Blocked replans of
+      random scenes (``bench/bench_blocked_replans.py``): 6 of 201 failed INFEASIBLE, d2 or
+      d3 leaving its range, where a plan from rest on the same path needs no via point. The
+      four on 2-3 points plan once they have 5; the two on 11 points failed at 21 and 41 as
+      well (1.1 and 1.9 s more each).
     """
     if result.failure is Failure.DENSE_COLLISION:
         contact = getattr(result, 'contact_time', None)
@@ -308,6 +311,7 @@ def _via_target(context, result):
             return (result.trajectory['waypoint_times'], contact,
                     f'around the contact at t = {contact:.4f} s')
     elif result.failure is Failure.NO_FEASIBLE_TRAJECTORY and \
+            len(context.waypoints) < MOVING_START_POINTS and \
             context.start_derivatives is not None and \
             np.any(context.start_derivatives != 0.0) and \
             getattr(result, 'violation_time', None) is not None:
