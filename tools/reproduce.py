@@ -4,7 +4,8 @@ Regenerate (or check) docs/reproduction.md: every chapter-6 table of the thesis 
 The document is a fixed text with generated sections between ``<!-- begin NAME -->`` and
 ``<!-- end NAME -->`` markers; this tool recomputes the sections and either writes them into
 the document or, with ``--check``, fails (exit status 1) when the committed text differs from
-a fresh run. Everything is seeded, so a fresh run reproduces the committed numbers exactly.
+a fresh run. Everything is seeded, so a fresh run reproduces the committed numbers exactly,
+on any x86-64 machine: NumPy's AVX-512 kernels are left out (``PORTABLE_NUMPY``).
 The sections live in ``repro_traj.py`` (Tables 6.14, 6.16-6.19) and ``repro_paths.py``
 (Tables 6.8-6.10), the analyses in ``thesis_analysis.py``, ``objective_search.py`` and
 ``path_analysis.py``, the thesis' numbers in ``thesis_data.py``.
@@ -24,6 +25,14 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, 'tools'))
+#: NumPy's CPU targets left out, on every machine, before NumPy is imported. On a machine with
+#: AVX-512 NumPy picks kernels whose last bits differ from the AVX2 ones, and the optimisers
+#: carry that into the tables' digits: on an AMD EPYC with AVX-512, 5 of the 18 sections
+#: differed from the committed document (made on a machine without it), up to "none found"
+#: for a run that found one; with these left out all 18 matched. OpenBLAS's kernel choice
+#: (OPENBLAS_CORETYPE) changed nothing.
+PORTABLE_NUMPY = 'X86_V4 AVX512_ICL AVX512_SPR'
+os.environ.setdefault('NPY_DISABLE_CPU_FEATURES', PORTABLE_NUMPY)
 
 import numpy as np  # noqa: E402
 import path_analysis as pa  # noqa: E402
