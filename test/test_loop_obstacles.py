@@ -295,3 +295,67 @@ def test_stop_when_no_route_exists(loop, robot):
         np.testing.assert_allclose(loop.robot_node.hold, stop['rest_positions'], atol=1e-9)
         # ... within the controller's accuracy at rest (Table 6.17's T5 row as the bound).
         assert np.all(np.abs(loop.robot_node.state.q - loop.robot_node.hold) <= T5_THESIS_MAX)
+
+
+def test_an_unreadable_marker_does_not_switch_off_the_stop(loop, robot):
+    """
+    A marker that cannot be read refuses new plans, not the reaction to the readable ones.
+
+    Red team: after a NaN marker the node answered a sphere on the path with "replan refused"
+    and no stop, and the robot drove 16 mm into the sphere. Now the stop is sent and the robot
+    rests clear of the sphere; the route waits (report "replan refused") until the marker is
+    deleted, and then the robot plans on from its rest and reaches the goal.
+    """
+    request = scene()
+    start, goal = np.asarray(request['waypoints']['cartesian'])[[0, -1]]
+    place_robot(loop, robot.inverse_kinematics(start))
+    bad = Marker(ns='bad', id=0, type=Marker.SPHERE, action=Marker.ADD)
+    bad.header.frame_id = 'rpc_base'
+    bad.pose.position.x, bad.pose.position.y, bad.pose.position.z = 0.8, 0.8, float('nan')
+    bad.pose.orientation.w = 1.0
+    bad.scale.x = bad.scale.y = bad.scale.z = 0.04
+    request['request_id'] = rid = 'unreadable'
+    n_traj, n_rep, states_from = len(loop.received), len(loop.reports), len(loop.states)
+    loop.request_pub.publish(String(data=json.dumps(request)))
+    assert wait_for(lambda: any(r.get('request_id') == rid for r in loop.reports[n_rep:]), 60)
+    first = next(r for r in loop.reports[n_rep:] if r.get('request_id') == rid)
+    assert first['status'] == 'OK', first['message']
+    assert wait_for(lambda: len(loop.received) > n_traj, 10)
+    loop.obstacle_pub.publish(MarkerArray(markers=[bad]))
+    assert wait_for(lambda: 'bad/0' in loop.planner.unreadable, 10)
+    start_ns = first['start_time_ns']
+    assert wait_sim(loop, start_ns + int(0.1e9))
+    spline = old_spline(first)
+    elapsed = (loop.robot_node.sim_now_ns() - start_ns) * 1e-9
+    sphere = sphere_at(robot, spline, elapsed + AHEAD)
+    n_traj = len(loop.received)
+    loop.obstacle_pub.publish(obstacle_markers([sphere], ns='loop'))
+    assert wait_for(lambda: len(loop.received) > n_traj, 20), 'no stop'
+    mine = lambda: [r for r in loop.reports[n_rep:] if r.get('request_id') == rid]   # noqa: E731
+    assert wait_for(lambda: any('replan refused' in r['message'] for r in mine()), 20)
+    assert wait_for(lambda: loop.robot_node.active is None and loop.robot_node.pending is None,
+                    30)
+    assert len(loop.received) == n_traj + 1                   # the stop only
+    # Deleting the unreadable marker lifts the refusal: a plan from the rest state.
+    delete = Marker(ns='bad', id=0, action=Marker.DELETE)
+    loop.obstacle_pub.publish(MarkerArray(markers=[delete]))
+    assert wait_for(lambda: any(r.get('replan', {}).get('kind') in ('route', 'rest')
+                                and r['status'] == 'OK' for r in mine()), 60), \
+        [r['message'] for r in mine()]
+    outcome = [r for r in mine() if r.get('replan', {}).get('kind') in ('route', 'rest')][-1]
+    stamp = outcome['start_time_ns']
+    assert wait_for(lambda: any(time_to_ns(m.header.stamp) == stamp
+                                for _, m in loop.received), 10)
+    last = next(m for _, m in loop.received if time_to_ns(m.header.stamp) == stamp)
+    end_ns = stamp + int(duration_to_seconds(last.points[-1].time_from_start) * 1e9)
+    assert wait_sim(loop, end_ns + int(0.3e9), 60)
+    now_ns = loop.robot_node.sim_now_ns()
+    assert wait_for(lambda: time_to_ns(loop.states[-1].header.stamp) >= now_ns, 10)
+    measured = np.array([list(m.position) for m in loop.states[states_from:]])
+    model = CollisionModel(robot, [obstacle_from_dict(sphere)])
+    assert model.clearance(measured).min() >= 0.0
+    with loop.robot_node.lock:
+        here = loop.robot_node.state.q.copy()
+    assert np.linalg.norm(robot.tool_position(here) - goal) < 0.01
+    loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not loop.planner.queue.active(), 60)

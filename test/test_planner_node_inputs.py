@@ -16,6 +16,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from rpc_planning.ros.testing import Harness, load_scenario, planner_alone, pose_array, \
     publish_scene, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+from rpc_planning.core.planning.pipeline import plan
 
 pytestmark = pytest.mark.ros
 
@@ -228,3 +229,61 @@ def test_unreadable_obstacle_is_never_ignored(harness, robot):
     harness.obstacle_pub.publish(delete)
     assert wait_for(lambda: not node.unreadable, 10)
     assert harness.call(harness.plan_client).success
+
+
+def test_obstacle_messages_published_back_to_back_are_all_kept(harness):
+    """
+    Each MarkerArray changes the scene, so a burst of them must all arrive.
+
+    Red team: with a history of one on the subscription, the second of two messages sent back
+    to back replaced the first before the callback ran (10 of 10 pairs), and in the loop the
+    robot drove 16 mm into the lost sphere. Twenty messages, one sphere each, far from the
+    robot, published without a pause.
+    """
+    node = harness.nodes[0]
+    harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not node.obstacles and not node.unreadable, 10)
+    for k in range(20):
+        msg = marker(pos=(0.8, 0.8, 0.1 + 0.02 * k), scale=(0.04, 0.04, 0.04))
+        msg.markers[0].ns, msg.markers[0].id = 'burst', k
+        harness.obstacle_pub.publish(msg)
+    assert wait_for(lambda: len(node.obstacles) == 20, 10), sorted(node.obstacles)
+    assert sorted(node.obstacles) == sorted(f'burst/{k}' for k in range(20))
+    harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not node.obstacles, 10)
+
+
+def test_plan_request_plans_around_the_topic_obstacles_too(harness, robot):
+    """
+    A ``plan_request`` with its own obstacles also avoids those held from ``obstacles``.
+
+    Red team: such a request planned around its JSON cube only, and its trajectory went 15 mm
+    into a sphere the node had held for a second (``~/plan`` and the replans merge the two).
+    Case 1 with its cube in the JSON request; a 2 cm sphere on the topic where the JSON-only
+    plan's tool passes halfway: the published trajectory clears both.
+    """
+    node = harness.nodes[0]
+    scenario = load_scenario('case1_cube')
+    plain = dict(copy.deepcopy(scenario), request_id='json-and-topic')
+    ignoring = plan(copy.deepcopy(plain), robot)          # the JSON cube alone
+    q = np.asarray(ignoring.trajectory['positions'])
+    sphere = {'type': 'sphere', 'radius': 0.02,
+              'position': robot.tool_position(q[len(q) // 2]).tolist()}
+    assert CollisionModel(robot, [obstacle_from_dict(sphere)]).clearance(q).min() < 0.0
+    publish_scene(harness, dict(scenario, obstacles=[sphere]), node)
+    n = len(harness.trajectories)
+    harness.request_pub.publish(String(data=json.dumps(plain)))
+    assert wait_for(lambda: any(r.get('request_id') == 'json-and-topic'
+                                for r in harness.reports), 60)
+    report = next(r for r in harness.reports if r.get('request_id') == 'json-and-topic')
+    assert report['status'] == 'OK', report['message']
+    assert wait_for(lambda: len(harness.trajectories) > n, 10)
+    q = np.array([p.positions for p in harness.trajectories[-1].points])
+    both = CollisionModel(robot, [obstacle_from_dict(sphere)]
+                          + [obstacle_from_dict(o) for o in scenario['obstacles']])
+    assert both.clearance(q).min() >= 0.0
+    with node._lock:
+        held = node.executing
+    assert held.base_obstacles == scenario['obstacles']       # the request's own, kept
+    harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not node.obstacles, 10)

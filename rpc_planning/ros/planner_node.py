@@ -30,6 +30,7 @@ from rpc_planning.core.planning.warmup import warm_up
 from rpc_planning.ros import conversions as conv
 from rpc_planning.ros import parameters
 from rpc_planning.ros.node_main import run_node
+from rpc_planning.ros.executing import merge_obstacles
 from rpc_planning.ros.plan_queue import PlanJob, PlanQueue
 from rpc_planning.ros.replanning import Executing, ReplanningMixin
 from sensor_msgs.msg import JointState
@@ -38,8 +39,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-__all__ = ['Executing', 'LATCHED', 'main', 'PlanJob', 'PlannerNode', 'REQUEST_DEPTH',
-           'TRAJECTORIES']
+__all__ = ['Executing', 'LATCHED', 'main', 'OBSTACLES', 'PlanJob', 'PlannerNode',
+           'REQUEST_DEPTH', 'TRAJECTORIES']
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -49,6 +50,14 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
 # jump). A late joiner gets the last ten; those that have ended are refused.
 TRAJECTORIES = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                           reliability=ReliabilityPolicy.RELIABLE)
+
+# obstacles: every MarkerArray adds to, changes or deletes from the scene, so none may be
+# dropped. With a history of one, the second of two messages published back to back replaced
+# the first before the callback ran, in 10 of 10 pairs, and the robot drove 16 mm into the
+# lost sphere (red team, docs/reliability.md). Transient local as before: a late joiner gets
+# what the publisher keeps.
+OBSTACLES = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       reliability=ReliabilityPolicy.RELIABLE)
 
 # plan_request history: a burst larger than this is lost in DDS before any callback runs;
 # the bounded queue (max_queued_requests) refuses the overflow with a report instead.
@@ -90,7 +99,7 @@ class PlannerNode(ReplanningMixin, Node):
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', LATCHED)
         self.report_pub = self.create_publisher(String, '~/report', 10)
-        self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles, LATCHED,
+        self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles, OBSTACLES,
                                  callback_group=group)
         self.create_subscription(PoseArray, 'waypoints', self._on_waypoints, LATCHED,
                                  callback_group=group)
@@ -137,6 +146,7 @@ class PlannerNode(ReplanningMixin, Node):
     # ------------------------------------------------------------------ inputs
     def _on_obstacles(self, msg):
         before = json.dumps(self.obstacles, sort_keys=True)
+        unreadable_before = sorted(self.unreadable)
         try:
             errors = conv.apply_marker_array(self.obstacles, msg, obstacle_from_dict,
                                              self.unreadable)
@@ -149,7 +159,12 @@ class PlannerNode(ReplanningMixin, Node):
         if len(errors) > 20:
             self._publish_report(PlanResult(Status.INVALID_INPUT,
                                             f'{len(errors) - 20} more bad markers').report())
-        if json.dumps(self.obstacles, sort_keys=True) != before:
+        # A stop also waits for the unreadable markers to change: one deleted or sent
+        # readable lifts the refusal of its route (replanning._react).
+        with self._lock:
+            stopping = self.executing is not None and self.executing.kind == 'stop'
+        if json.dumps(self.obstacles, sort_keys=True) != before or (
+                stopping and sorted(self.unreadable) != unreadable_before):
             self._maybe_replan()
         self.inputs_handled += 1
 
@@ -209,7 +224,11 @@ class PlannerNode(ReplanningMixin, Node):
         options = self.options()
         options.update(request.get('options', {}))
         request['options'] = options
-        job = PlanJob(request)
+        # Planned around the topic's obstacles too, as ~/plan and every replan are: a request
+        # with its own obstacles went 15 mm into a sphere the node held (red team,
+        # docs/reliability.md). The JSON ones stay the request's own (kept through replans).
+        job = PlanJob(dict(request, obstacles=merge_obstacles(request.get('obstacles', []),
+                                                              list(self.obstacles.values()))))
         job.base_obstacles = list(request.get('obstacles', []))
         self.submit(job, key=('request', request.get('request_id')))
 

@@ -78,11 +78,11 @@ class ReplanningMixin:
             ex = self.executing
         if not self.param('replan_on_change') or ex is None:
             return
+        # An unreadable marker refuses every new plan (issue 14), but it must not switch off
+        # the check and the stop for the obstacles that can be read: it did, and the robot
+        # drove 16 mm into a sphere published after a NaN marker (red team,
+        # docs/reliability.md).
         refusal = self.unreadable_obstacles()
-        if refusal:
-            self._publish_report(PlanResult(Status.INVALID_INPUT, f'replan refused: {refusal}',
-                                            request_id=ex.request.get('request_id')).report())
-            return
         now_ns = self.now_ns()
         elapsed = max((now_ns - ex.start_ns) * 1e-9, 0.0)
         duration = float(ex.trajectory.duration[0])
@@ -113,9 +113,10 @@ class ReplanningMixin:
             with self._lock:
                 ex.checked = keys
             if ex.kind != 'stop':
+                unread = f' (not checked against {refusal})' if refusal else ''
                 self._publish_report(dict(
                     PlanResult(Status.OK, 'the remaining trajectory keeps replan_clearance '
-                               'from the new obstacles: kept, no replan needed',
+                               f'from the new obstacles: kept, no replan needed{unread}',
                                request_id=request.get('request_id')).report(),
                     replan=dict(info, needed=False)))
                 return
@@ -137,6 +138,14 @@ class ReplanningMixin:
                 'sent_ns': int(sent_ns)})
             with self._lock:
                 ex = self.executing
+        if refusal:
+            # The stop runs to rest; the route or plan from rest waits for a readable scene
+            # (the next obstacle change reacts again from the stop).
+            self._publish_report(dict(PlanResult(
+                Status.INVALID_INPUT, f'replan refused: {refusal}; the robot brakes to rest',
+                request_id=request.get('request_id')).report(),
+                replan=dict(info, needed=contact is not None, stopped=True)))
+            return
         self._continue(ex, request, info)
 
     @property
@@ -371,6 +380,12 @@ class ReplanningMixin:
             # (job.answered); the path and the markers are for people looking (RViz).
             self._publish_report(report)
             job.answered.set()
+            with self._lock:
+                changed = job.kind == 'plan' and job.scene_version != self.scene_version
+            if changed:
+                # An obstacle came while this plan was made (queued or planning): no
+                # reaction checked it against this trajectory, sent only now.
+                self._maybe_replan()
             self._publish_visualisation(job, result)
             return
         self._publish_report(report)

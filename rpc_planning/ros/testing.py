@@ -22,7 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from rpc_planning.ros.conversions import duration_to_seconds, obstacles_to_markers, \
     points_to_pose_array
 from rpc_planning.ros.node_main import SpinThread
-from rpc_planning.ros.planner_node import LATCHED
+from rpc_planning.ros.planner_node import LATCHED, OBSTACLES
 from rpc_planning.testing import load_scenario, planner_process, rss_kib, wait_for
 
 __all__ = ['Harness', 'call_until_answered', 'check_like_jtc', 'fuzz_messages', 'latched_once',
@@ -84,7 +84,7 @@ class Harness:
                                         latched_once(self.trajectories), LATCHED)
         self.client.create_subscription(String, '/rpc_planner/report',
                                         lambda m: self.reports.append(json.loads(m.data)), 50)
-        self.obstacle_pub = self.client.create_publisher(MarkerArray, 'obstacles', LATCHED)
+        self.obstacle_pub = self.client.create_publisher(MarkerArray, 'obstacles', OBSTACLES)
         self.waypoint_pub = self.client.create_publisher(PoseArray, 'waypoints', LATCHED)
         self.request_pub = self.client.create_publisher(String, 'plan_request', 10)
         self.plan_client = self.client.create_client(Trigger, '/rpc_planner/plan')
