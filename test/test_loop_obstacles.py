@@ -26,6 +26,7 @@ from ros_helpers import load_scenario, obstacle_markers, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.ros.conversions import duration_to_seconds, time_to_ns
+from rpc_planning.ros.replanning import ReplanningMixin
 
 pytestmark = pytest.mark.ros
 RESULTS = {}     # measured numbers, printed at the end of the module (pytest -s)
@@ -359,3 +360,57 @@ def test_an_unreadable_marker_does_not_switch_off_the_stop(loop, robot):
     assert np.linalg.norm(robot.tool_position(here) - goal) < 0.01
     loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
     assert wait_for(lambda: not loop.planner.queue.active(), 60)
+
+
+class _StopPlanner(ReplanningMixin):
+    """The replanning mixin with an injected clock and the node's default parameters."""
+
+    def __init__(self, robot, now_ns):
+        from rpc_planning.ros.parameters import NodeOptions
+        self.robot, self._now_ns, self.reactions = robot, now_ns, []
+        self._defaults = NodeOptions()
+
+    def param(self, name):
+        return getattr(self._defaults, name)
+
+    def now_ns(self):
+        return self._now_ns
+
+    def _message(self, trajectory, request):
+        return None
+
+
+def test_a_stop_that_cannot_wait_brakes_at_once(robot):
+    """
+    A stop that cannot rest before the contact from its usual start brakes at once.
+
+    Its usual start is now + reaction_margin + the reaction time; at once is the next sample.
+    Red team: a 2 cm sphere 0.2 s ahead of the tool's motion (case 2); the stop waited
+    0.12 s before braking and went 8-11 mm into the sphere, where braking at once rests
+    clear. Deterministic: the node's ``_plan_stop`` on the planned case-2 trajectory with
+    its clock injected, the message heard 0.2 s before the first contact.
+    """
+    from rpc_planning.core.planning.braking import plan_stop
+    from rpc_planning.core.planning.replan import clearance_profile, contact_in
+    from rpc_planning.ros.executing import Executing
+    first = plan(scene(), robot)
+    assert first.ok, first.message
+    spline = first.spline
+    heard = 0.4
+    sphere = sphere_at(robot, spline, heard + 0.35)
+    collision = CollisionModel(robot, [obstacle_from_dict(sphere)])
+    node = _StopPlanner(robot, int(heard * 1e9))
+    clearance, keep = node.param('replan_clearance'), node.param('stop_clearance')
+    profile = clearance_profile(spline, collision, heard, 0.01, keep, stop_below=clearance)
+    contact = contact_in(profile, 0.0)
+    assert 0.1 < contact - heard < 0.3, contact - heard          # a short warning
+    ex = Executing(spline, 0, scene(), [], set())
+    stop, _, tau_start, _ = node._plan_stop(ex, collision, profile, 0.01,
+                                            node.param('reaction_margin'), clearance, scene())
+    assert stop.rest_clearance > 0.0, stop.rest_clearance
+    assert tau_start <= heard + 0.01 + 1e-9                      # braking from the next sample
+    # The stop that waits (the old rule) goes into the sphere: the test can fail.
+    waiting = plan_stop(robot, spline, collision, heard + node.param('reaction_margin')
+                        + node.reaction_time, contact_in(profile, clearance), 0.01, clearance,
+                        profile=profile)
+    assert waiting.rest_clearance < 0.0, waiting.rest_clearance

@@ -260,6 +260,37 @@ def test_start_jump_refused_with_json_reason_and_robot_holds(loop):
         np.testing.assert_allclose(robot_node.reference_now()[0], home, atol=1e-12)
 
 
+def test_a_first_point_at_the_measured_rest_position_is_taken(loop):
+    """
+    At rest the robot takes a first point at its measured position, not only at its reference.
+
+    Red team: after case 2 the robot rests with theta4 0.0328 rad from its reference (the
+    actuator's friction holds it there); the next plan starts at the measured state (the
+    planner's start: current, MoveIt's allowed_start_tolerance) and was refused as a
+    start_jump, 5 plans of 5. A point near neither is still refused.
+    """
+    robot_node = loop.nodes[1]
+    home = np.array([0.0, 0.25, 0.0172, -1.5707963267948966, 0.0])
+    place_robot(robot_node, home)
+    rest_error = np.array([0.0, 0.0, 0.0, 0.0328, 0.0])
+    try:
+        with robot_node.lock:      # the simulation waits: measured and reference stay put
+            robot_node.hold = robot_node.state.q + rest_error
+            measured = robot_node.state.q.copy()
+            n = len(robot_node.rejections)
+            robot_node._take(point_traj(measured, 0.0))
+            assert len(robot_node.rejections) == n, robot_node.rejections[n:]
+            np.testing.assert_allclose(robot_node.upcoming[-1]['ref'].at(0.0)[0], measured,
+                                       atol=1e-12)
+            robot_node.upcoming = []
+            robot_node._take(point_traj(measured - 0.5 * rest_error, 0.0))   # 16 mrad off both
+            assert len(robot_node.rejections) == n + 1
+            assert 'start_tolerance' in robot_node.rejections[-1]
+            assert not robot_node.upcoming
+    finally:
+        place_robot(robot_node, home)
+
+
 def test_single_point_trajectories_hold_or_move(loop, robot):
     """Issue 14: a single-point trajectory (t = 0 or 1 s) killed the simulation thread."""
     robot_node = loop.nodes[1]

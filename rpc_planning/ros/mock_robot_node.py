@@ -149,8 +149,19 @@ class MockRobotNode(Node):
             # The start is checked against the reference the robot will have when the
             # trajectory begins (now, or the active trajectory at a future stamp).
             q_now, qd_now, qdd_now, _ = self.reference_at(start_s)
-            check_start(t[0], q[0], q_now, self.start_tolerance, self.jtc_limits,
-                        self.robot.joint_names)
+            try:
+                check_start(t[0], q[0], q_now, self.start_tolerance, self.jtc_limits,
+                            self.robot.joint_names)
+            except TrajectoryRejected as exc:
+                # At rest, a first point at the measured position is no jump either: it is
+                # where the robot is (the planner's start: current, MoveIt's
+                # allowed_start_tolerance against the measured state; JTC starts from the
+                # measured state). After a motion the robot rests up to 0.033 rad from its
+                # reference (theta4 after case 2), and every next plan was refused (red team).
+                if exc.code != 'start_jump' or not self._holding_at(start_s) or np.any(
+                        np.abs(q[0] - self.state.q) > self.start_tolerance):
+                    raise
+                q_now = self.state.q.copy()
         except TrajectoryRejected as exc:
             self._reject(exc, now_ns)
             return
@@ -193,6 +204,10 @@ class MockRobotNode(Node):
         self.rejected_pub.publish(String(data=json.dumps({
             'reason': str(exc), 'code': getattr(exc, 'code', 'invalid'), 'stamp_ns': int(now_ns),
             'holding': np.asarray(self.reference_now()[0]).tolist()})))
+
+    def _holding_at(self, start_s):
+        """Return True when no trajectory runs at sim time ``start_s`` (the robot holds)."""
+        return self.active is None and not any(e['start_s'] <= start_s for e in self.upcoming)
 
     def reference_at(self, start_s):
         """Return the reference (q, qd, qdd, effort) to follow at sim time ``start_s``."""

@@ -191,6 +191,18 @@ class ReplanningMixin:
             stop = plan_stop(self.robot, ex.trajectory, collision, tau_start,
                              contact_in(profile, distance), period, distance,
                              brake_time=brakes, profile=profile)
+        if not stop.before_contact:
+            # Braking from tau_start cannot rest before the contact: brake at once, from the
+            # next sample, as in the late case below. Waiting for tau_start (0.12 s after the
+            # message) took the robot 8-11 mm into a sphere it had 0.13-0.21 s of warning
+            # of; braking at once rests 4-15 mm clear (red team, docs/reliability.md).
+            elapsed = max((self.now_ns() - ex.start_ns) * 1e-9, 0.0)
+            sooner = plan_stop(self.robot, ex.trajectory, collision,
+                               min(elapsed + period, duration),
+                               contact_in(profile, clearance) or duration, period, clearance,
+                               brake_time=brakes, profile=profile)
+            if sooner.before_contact or sooner.rest_clearance > stop.rest_clearance:
+                stop = sooner
         msg = self._message(stop.trajectory, request)
         brake_ns = ex.start_ns + int(round(stop.tau_brake * 1e9))
         if self.now_ns() + 0.5 * margin * 1e9 > brake_ns:
