@@ -13,8 +13,8 @@ import pytest
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rpc_planning.ros.testing import Harness, load_scenario, planner_alone, pose_array, \
-    publish_scene, wait_for
+from rpc_planning.ros.testing import Harness, load_scenario, obstacle_markers, planner_alone, \
+    pose_array, publish_scene, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
 
@@ -287,3 +287,40 @@ def test_plan_request_plans_around_the_topic_obstacles_too(harness, robot):
     assert held.base_obstacles == scenario['obstacles']       # the request's own, kept
     harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
     assert wait_for(lambda: not node.obstacles, 10)
+
+
+def test_an_obstacle_that_comes_while_a_plan_is_made_is_checked_once_it_is_sent(harness, robot):
+    """
+    A plan made while an obstacle came is checked against it as soon as it is sent.
+
+    No reaction runs while nothing executes, so a sphere published on the motion while the
+    plan was being made used to reach the robot unchecked. Now the plan is sent, checked at
+    once (the obstacle is not among those it was planned against) and stopped before it.
+    """
+    node = harness.nodes[0]
+    request = copy.deepcopy(CASE)
+    request['options'].update(algorithm='pso', iterations=400)   # about a second
+    request['request_id'] = 'obstacle-while-planning'
+    offline = plan(copy.deepcopy(request), robot)                  # seeded: the same plan
+    assert offline.ok, offline.message
+    q = np.asarray(offline.trajectory['positions'])
+    sphere = {'type': 'sphere', 'radius': 0.02,
+              'position': robot.tool_position(q[2 * len(q) // 3]).tolist()}
+    harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not node.obstacles, 10)
+    n_traj, n_rep = len(harness.trajectories), len(harness.reports)
+    harness.request_pub.publish(String(data=json.dumps(request)))
+    assert wait_for(lambda: (lambda j: j is not None and j.started_at is not None)(
+        node.queue.find(('request', request['request_id']))), 30)
+    harness.obstacle_pub.publish(obstacle_markers([sphere], ns='late'))
+    assert wait_for(lambda: 'late/0' in node.obstacles, 10)
+    mine = lambda: [r for r in harness.reports[n_rep:]   # noqa: E731
+                    if r.get('request_id') == request['request_id']]
+    assert wait_for(lambda: any('stop' in r.get('replan', {}) for r in mine()), 60), \
+        [r['message'] for r in mine()]
+    assert mine()[0]['status'] == 'OK' and 'replan' not in mine()[0]   # the plan, then...
+    assert wait_for(lambda: len(harness.trajectories) >= n_traj + 2, 10)   # ... its stop
+    stop = [r for r in mine() if 'stop' in r.get('replan', {})][0]['replan']['stop']
+    assert stop['clearance_m'] > 0.0
+    harness.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not node.queue.active(), 60)

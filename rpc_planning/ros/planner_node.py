@@ -86,6 +86,7 @@ class PlannerNode(ReplanningMixin, Node):
         self.joint_state = None               # (q (5,), stamp_ns) of the last joint_states
         self.planning_time = PlanningTimeEstimate(float(self.param('splice_delay')))
         self.scene_version = 0                # bumped by every obstacle change
+        self.obstacle_version = 0             # bumped when the topic's obstacles change
         self.clock_offset_ns = 0              # robot's clock ahead of ours (now_ns)
         self._offsets: Deque[int] = collections.deque(maxlen=20)
         self.reactions: Deque[float] = collections.deque(maxlen=5)   # stop compute times [s]
@@ -163,8 +164,11 @@ class PlannerNode(ReplanningMixin, Node):
         # readable lifts the refusal of its route (replanning._react).
         with self._lock:
             stopping = self.executing is not None and self.executing.kind == 'stop'
-        if json.dumps(self.obstacles, sort_keys=True) != before or (
-                stopping and sorted(self.unreadable) != unreadable_before):
+        changed = json.dumps(self.obstacles, sort_keys=True) != before
+        if changed:
+            with self._lock:
+                self.obstacle_version += 1
+        if changed or (stopping and sorted(self.unreadable) != unreadable_before):
             self._maybe_replan()
         self.inputs_handled += 1
 
@@ -322,6 +326,7 @@ class PlannerNode(ReplanningMixin, Node):
         if job.kind == 'plan':
             self._supersede_replans()
         job.scene_version = self.scene_version
+        job.obstacle_version = self.obstacle_version
         if not self.queue.submit(job, key):
             self._queue_full_report(job.request.get('request_id'))
             return None

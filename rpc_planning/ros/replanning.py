@@ -38,7 +38,8 @@ class ReplanningMixin:
     Notes
     -----
     It uses a ``PlannerNode``'s attributes and methods: ``robot``, ``param()``,
-    ``now_ns()``, ``queue``, ``executing``, ``obstacles``, ``scene_version``, ``_lock``,
+    ``now_ns()``, ``queue``, ``executing``, ``obstacles``, ``scene_version``,
+    ``obstacle_version``, ``_lock``,
     ``planning_time``, ``reactions``, ``reaction_done``, ``traj_pub``, ``path_pub``,
     ``markers_pub``, ``submit()``, ``unreadable_obstacles()``, ``_publish_report()`` and
     the ``Node``'s ``get_clock()`` and ``get_logger()``.
@@ -393,7 +394,7 @@ class ReplanningMixin:
             self._publish_report(report)
             job.answered.set()
             with self._lock:
-                changed = job.kind == 'plan' and job.scene_version != self.scene_version
+                changed = job.kind == 'plan' and job.obstacle_version != self.obstacle_version
             if changed:
                 # An obstacle came while this plan was made (queued or planning): no
                 # reaction checked it against this trajectory, sent only now.
