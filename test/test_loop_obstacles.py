@@ -414,3 +414,77 @@ def test_a_stop_that_cannot_wait_brakes_at_once(robot):
                         + node.reaction_time, contact_in(profile, clearance), 0.01, clearance,
                         profile=profile)
     assert waiting.rest_clearance < 0.0, waiting.rest_clearance
+
+
+def test_an_obstacle_before_the_route_starts_is_checked(loop, robot):
+    """
+    An obstacle on the motion the robot runs before a route's splice is checked, and stopped for.
+
+    The route test's set-up (the robot at ``ROUTE_TIME_SCALE``, the route on the wire long
+    before its splice). Once the route is sent, a 1 cm sphere appears on the stop's motion
+    between now and the splice, clear of the route and of the robot. Red team: only the route
+    was checked ("kept, no replan needed") and the robot drove 4 mm into the sphere, 3 runs of
+    3. Now the stop is replaced by one that rests clear of it.
+    """
+    for _ in range(loop.planner.planning_time.window):
+        loop.planner.planning_time.add(ROUTE_REPLAN_S, 'route')
+    loop.robot_node.set_parameters([Parameter('time_scale', value=ROUTE_TIME_SCALE)])
+    try:
+        request = scene()
+        place_robot(loop, robot.inverse_kinematics(
+            np.asarray(request['waypoints']['cartesian'][0])))
+        request['request_id'] = rid = 'before-route'
+        n_rep, states_from = len(loop.reports), len(loop.states)
+        loop.request_pub.publish(String(data=json.dumps(request)))
+        assert wait_for(lambda: any(r.get('request_id') == rid for r in loop.reports[n_rep:]),
+                        60)
+        first = next(r for r in loop.reports[n_rep:] if r.get('request_id') == rid)
+        assert first['status'] == 'OK', first['message']
+        start_ns = first['start_time_ns']
+        assert wait_sim(loop, start_ns - int(0.25e9))
+        blocking = sphere_at(robot, old_spline(first), 1.1)
+        loop.obstacle_pub.publish(obstacle_markers([blocking], ns='route'))
+        mine = lambda: [r for r in loop.reports[n_rep:]   # noqa: E731
+                        if r.get('request_id') == rid]
+        assert wait_for(lambda: loop.planner.executing is not None
+                        and loop.planner.executing.kind == 'route', 30), \
+            [r['message'] for r in mine()]
+        with loop.planner._lock:
+            route = loop.planner.executing
+            stop = route.previous
+        assert stop is not None and stop.kind == 'stop'
+        now_ns = loop.robot_node.sim_now_ns()
+        assert route.start_ns - now_ns > int(0.4e9)                # the splice is ahead
+        # A point of the stop's motion between now and the splice, clear of the route.
+        route_q = route.trajectory.evaluate(np.linspace(
+            0.0, float(route.trajectory.duration[0]), 400)[None], 0)[0, 0]
+        with loop.robot_node.lock:
+            here = loop.robot_node.state.q.copy()
+        sphere = None
+        # In the stop's own time, at least 0.3 s (sim) from now, before the route's splice.
+        earliest = max(0.0, (now_ns - stop.start_ns) * 1e-9) + 0.3
+        for tau in np.linspace(earliest, (route.start_ns - stop.start_ns) * 1e-9 - 0.05, 12):
+            q_tau = stop.trajectory.evaluate(np.array([[tau]]), 0)[0, 0, 0]
+            candidate = {'type': 'sphere', 'radius': 0.01,
+                         'position': robot.tool_position(q_tau).tolist()}
+            model = CollisionModel(robot, [obstacle_from_dict(candidate)])
+            if model.clearance(route_q).min() > 0.012 and model.clearance(here[None])[0] > 0.02:
+                sphere = candidate
+                break
+        assert sphere is not None, 'no place for the sphere in this set-up'
+        n_traj = len(loop.received)
+        loop.obstacle_pub.publish(obstacle_markers([sphere], ns='before'))
+        assert wait_for(lambda: any(r.get('replan', {}).get('before_the_next')
+                                    for r in mine()), 30), [r['message'] for r in mine()]
+        assert wait_for(lambda: len(loop.received) > n_traj, 10)  # the new stop
+        assert wait_for(lambda: loop.robot_node.active is None
+                        and loop.robot_node.pending is None, 120)
+        now_ns = loop.robot_node.sim_now_ns()
+        assert wait_for(lambda: time_to_ns(loop.states[-1].header.stamp) >= now_ns, 10)
+        measured = np.array([list(m.position) for m in loop.states[states_from:]])
+        model = CollisionModel(robot, [obstacle_from_dict(sphere)])
+        assert model.clearance(measured).min() >= 0.0
+    finally:
+        loop.robot_node.set_parameters([Parameter('time_scale', value=OBSTACLE_TIME_SCALE)])
+        loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+        assert wait_for(lambda: not loop.planner.queue.active(), 60)

@@ -32,6 +32,8 @@ class Executing:
     brake_at: Optional[float] = None
     brakes: object = None       # BrakeTable, computed in the background once sent
     planned: set = dataclasses.field(default_factory=set)
+    #: What the robot runs until this one starts (it was sent stamped ahead), or None.
+    previous: Optional['Executing'] = None
 
 
 def obstacle_key_list(obstacles):

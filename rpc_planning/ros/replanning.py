@@ -27,6 +27,21 @@ REST_ATTEMPTS = 3   # plans from rest tried (each with the next seed) before the
 RETRIED = (Status.INFEASIBLE, Status.PLANNING_FAILED, Status.TIMED_OUT)
 
 
+def _runs_before(ex, now_ns):
+    """
+    Return what the robot runs from ``now_ns`` until ``ex`` starts: [(Executing, until_ns)].
+
+    In time order, each until the next one starts; empty when ``ex`` has started.
+    """
+    out, next_start, cur = [], ex.start_ns, ex.previous
+    while cur is not None and next_start > now_ns:
+        out.append((cur, next_start))
+        if cur.start_ns <= now_ns:
+            break
+        next_start, cur = cur.start_ns, cur.previous
+    return out[::-1]
+
+
 class _Superseded(Exception):
     """A background brake table's trajectory was replaced before the table was done."""
 
@@ -101,10 +116,35 @@ class ReplanningMixin:
         info = {'detected_ns': int(now_ns), 'elapsed_s': elapsed, 'new_obstacles': len(added)}
         wall = [entered]   # the reaction's phases in wall time (info['wall_s'])
         contact = None
-        if added and elapsed < duration:
+        keep = max(float(self.param('stop_clearance')), clearance)
+        # The last trajectory sent may start later (a route spliced onto a stop, a plan from
+        # rest stamped at the stop's end): until then the robot runs those sent before it,
+        # and a new obstacle on that part was never checked (red team: 4 mm in, 3 runs of 3;
+        # 45 mm once). The first one blocked before the next starts is the one stopped (the
+        # stop replaces the later ones too, as the robot does).
+        runs_before = _runs_before(ex, now_ns)
+        for running, until_ns in runs_before:
+            r_elapsed = max((now_ns - running.start_ns) * 1e-9, 0.0)
+            r_added = [o for o, k in zip(request['obstacles'],
+                                         obstacle_key_list(request['obstacles']))
+                       if k not in running.checked]
+            if not r_added or r_elapsed >= float(running.trajectory.duration[0]):
+                continue
+            r_collision = CollisionModel(self.robot, [obstacle_from_dict(o, i)
+                                                      for i, o in enumerate(r_added)])
+            r_profile = clearance_profile(running.trajectory, r_collision, r_elapsed,
+                                          period, keep, stop_below=clearance)
+            r_contact = contact_in(r_profile, clearance)
+            if r_contact is not None and r_contact < (until_ns - running.start_ns) * 1e-9:
+                ex, elapsed, added = running, r_elapsed, r_added
+                collision, profile, contact = r_collision, r_profile, r_contact
+                duration = float(ex.trajectory.duration[0])
+                info.update(elapsed_s=elapsed, new_obstacles=len(added),
+                            before_the_next=True, min_clearance_m=float(profile[1].min()))
+                break
+        if contact is None and added and elapsed < duration:
             collision = CollisionModel(self.robot, [obstacle_from_dict(o, i)
                                                     for i, o in enumerate(added)])
-            keep = max(float(self.param('stop_clearance')), clearance)
             profile = clearance_profile(ex.trajectory, collision, elapsed, period, keep,
                                         stop_below=clearance)
             contact = contact_in(profile, clearance)
@@ -113,6 +153,8 @@ class ReplanningMixin:
         if contact is None:
             with self._lock:
                 ex.checked = keys
+                for running, _ in runs_before:
+                    running.checked = keys
             if ex.kind != 'stop':
                 unread = f' (not checked against {refusal})' if refusal else ''
                 self._publish_report(dict(
@@ -442,9 +484,16 @@ class ReplanningMixin:
             planned = obstacle_keys(request.get('obstacles', [])) if kind == 'plan' else \
                 previous.planned if previous is not None else set()
             checked = request.get('obstacles', []) if checked is None else checked
+            # What the robot runs until this one starts: the last one sent that starts
+            # earlier (one that starts later is replaced whole, as the robot does).
+            before = previous
+            while before is not None and before.start_ns >= stamp_ns:
+                before = before.previous
+            if before is not None and before.start_ns <= self.now_ns():
+                before.previous = None      # running now: nothing before it matters
             self.executing = executing = Executing(
                 trajectory, int(stamp_ns), request, list(base), obstacle_keys(checked),
-                kind, rest_q, brake_at, planned=planned)
+                kind, rest_q, brake_at, planned=planned, previous=before)
         self.traj_pub.publish(msg)
         if kind != 'stop':
             # Ready before an obstacle comes: a stop then needs one FCL pass and a lookup.
