@@ -235,3 +235,52 @@ def test_a_replan_from_a_moving_state_adds_via_points_when_no_timing_fits(robot,
     refused = plan(case['request'], robot, start_state=start_state)
     assert refused.status is Status.INFEASIBLE
     assert 'joint_limits' in refused.message and 'rpc_joint2' in refused.message
+
+
+def test_the_replan_margin_keeps_the_start_and_the_goal_outside(robot, rng):
+    """
+    A replan grows its new obstacles only as far as its start and goal stay 1 mm clear.
+
+    Red team: the margin was the start's clearance to the plain obstacle less 1 mm, but
+    growing a cube's faces moves its edges by up to sqrt(2) times as much (a start 6.0 mm
+    clear was inside), and the goal was not looked at (a sphere 3.6 mm from it covered it):
+    START_IN_COLLISION or GOAL_IN_COLLISION, and the robot parked although a route existed.
+    Random cubes and spheres next to case 2's start, and a sphere next to its goal.
+    """
+    request = {'waypoints': {'cartesian': [[-0.2, 0.3224, 0.363], [0.2, 0.3224, 0.363]]}}
+    start, goal = (robot.inverse_kinematics(np.asarray(p))
+                   for p in request['waypoints']['cartesian'])
+    both = np.array([start, goal])
+    rots, poss = robot.joint_frames(start)
+    old_rule_failed = 0
+    for _ in range(150):
+        centre = poss[int(rng.integers(3, 6))] + rng.normal(size=3) * 0.04
+        size = float(rng.uniform(0.015, 0.05))
+        obstacle = {'type': 'cube', 'edge': size, 'position': centre.tolist()} \
+            if rng.random() < 0.7 else {'type': 'sphere', 'radius': size / 2,
+                                        'position': centre.tolist()}
+        plain = CollisionModel(robot, [obstacle_from_dict(obstacle)])
+        room = float(plain.clearance(both).min())
+        if room <= rp.MARGIN_FLOOR or np.hypot(*centre[:2]) < 0.1:
+            continue
+        margin = rp.replan_margin(robot, [obstacle], both, 0.01)
+        assert 0.0 <= margin <= 0.01
+        bigger = CollisionModel(robot, [obstacle_from_dict(rp.grown(obstacle, margin))])
+        assert bigger.clearance(both).min() >= rp.MARGIN_FLOOR - 1e-12
+        old = max(0.0, min(0.01, float(plain.clearance(start[None])[0]) - 1e-3))
+        old_grown = CollisionModel(robot, [obstacle_from_dict(rp.grown(obstacle, old))])
+        old_rule_failed += bool(old_grown.clearance(start[None])[0] < 0.0)
+    assert old_rule_failed > 0          # the edge case occurs: the test can fail
+    # A sphere 2-5 mm from the goal (and far from the start): the margin leaves the goal out.
+    tool = robot.tool_position(goal)
+    for lift in np.linspace(-0.08, 0.03, 221):  # below the tool, which points down
+        sphere = {'type': 'sphere', 'radius': 0.02,
+                  'position': (tool - [0.0, 0.0, 0.02 + lift]).tolist()}
+        gap = float(CollisionModel(robot, [obstacle_from_dict(sphere)]).clearance(goal[None])[0])
+        if 0.002 < gap < 0.005:
+            break
+    assert 0.002 < gap < 0.005, gap
+    margin = rp.replan_margin(robot, [sphere], both, 0.01)
+    assert margin <= gap - rp.MARGIN_FLOOR + 1e-12
+    assert CollisionModel(robot, [obstacle_from_dict(rp.grown(sphere, 0.01))]).clearance(
+        goal[None])[0] < 0.0                                      # the old, goal-blind margin

@@ -16,7 +16,8 @@ from rpc_planning.core.planning.pipeline import PlanResult
 from rpc_planning.core.planning.regions import make_region
 from rpc_planning.core.planning.braking import BrakeTable, plan_stop
 from rpc_planning.core.planning.replan import clearance_profile, contact_in, grown, \
-    remaining_waypoints, state_at
+    remaining_waypoints, replan_margin, state_at
+from rpc_planning.core.planning.waypoints import resolve_waypoints
 from rpc_planning.ros import conversions as conv
 from rpc_planning.ros.executing import Executing, merge_obstacles, obstacle_key_list, \
     obstacle_keys
@@ -312,19 +313,22 @@ class ReplanningMixin:
 
         The obstacles the executing motion was not first planned against are grown by
         ``replan_clearance`` (``replan.grown``): the replan keeps that room for the tracking
-        error, as a kept trajectory must; less where the start itself is closer (a stop that
-        could not rest that far), so that it stays outside. ``job.plain_request`` keeps them
-        as they came.
+        error, as a kept trajectory must; less where the start or the goal is closer (a stop
+        that could not rest that far, an obstacle next to the goal), so that both stay
+        outside (``replan.replan_margin``). ``job.plain_request`` keeps them as they came.
         """
         keys = obstacle_key_list(request['obstacles'])
         new = [o for o, k in zip(request['obstacles'], keys) if k not in ex.planned]
         margin = 0.0
         if new:
-            model = CollisionModel(self.robot, [obstacle_from_dict(o, i)
-                                                for i, o in enumerate(new)])
-            room = float(model.clearance(np.asarray(start_state['q'], float)[None])[0])
-            margin = max(0.0, min(float(self.param('replan_clearance')) * margin_scale,
-                                  room - 1e-3))
+            # The start and the goal stay outside the grown obstacles (replan.replan_margin).
+            configurations = [np.asarray(start_state['q'], float)]
+            try:
+                configurations.append(resolve_waypoints(self.robot, request['waypoints'])[-1])
+            except Exception:   # the plan itself reports a goal it cannot reach
+                pass
+            margin = replan_margin(self.robot, new, np.array(configurations),
+                                   float(self.param('replan_clearance')) * margin_scale)
         obstacles = [o if k in ex.planned else grown(o, margin)
                      for o, k in zip(request['obstacles'], keys)]
         job = PlanJob(dict(request, obstacles=obstacles), start_state=start_state, stop=ex,

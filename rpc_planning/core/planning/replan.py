@@ -255,6 +255,39 @@ def grown(obstacle, margin):
     return out
 
 
+#: Clearance [m] a replan's start and goal keep from the grown new obstacles (replan_margin).
+MARGIN_FLOOR = 1e-3
+
+
+def replan_margin(robot, new_obstacles, configurations, wanted):
+    """
+    Return how far [m] a replan may grow its new obstacles (``grown``), at most ``wanted``.
+
+    Every configuration (the start, the goal; shape (k, 5)) stays :data:`MARGIN_FLOOR` clear
+    of the grown obstacles, and none of them comes to cover the base axis. Growing a cube's
+    faces by m moves its edges by up to sqrt(2) m, so the start's clearance to the plain cube
+    is not enough: a start 6.0 mm from a cube was inside it grown by 5.0 mm, and a goal
+    3.6 mm from a new sphere inside it grown by 1 cm (red team: the robot parked although a
+    route existed). The margin is halved until the grown set passes (FCL), at most 8 times.
+    """
+    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+    if not new_obstacles or wanted <= 0:
+        return 0.0
+    configurations = np.atleast_2d(np.asarray(configurations, float))
+    plain = CollisionModel(robot, [obstacle_from_dict(o, i)
+                                   for i, o in enumerate(new_obstacles)])
+    margin = min(float(wanted), float(plain.clearance(configurations).min()) - MARGIN_FLOOR)
+    for _ in range(8):
+        if margin <= 0.0:
+            return 0.0
+        bigger = [obstacle_from_dict(grown(o, margin), i) for i, o in enumerate(new_obstacles)]
+        if all(float(np.hypot(*o.position[:2])) > o.radius for o in bigger) and float(
+                CollisionModel(robot, bigger).clearance(configurations).min()) >= MARGIN_FLOOR:
+            return margin
+        margin *= 0.5
+    return 0.0
+
+
 def remaining_waypoints(robot, trajectory, waypoints, t_from, period=0.01):
     """
     Keep the request's waypoints still ahead at ``t_from``.
