@@ -82,6 +82,15 @@ def sphere_at(robot, spline, tau):
     return {'type': 'sphere', 'radius': 0.02, 'position': (wrist + [0.0, 0.0, 0.035]).tolist()}
 
 
+def wait_until_run(h, stamp_ns):
+    """Wait (sim time) until the trajectory stamped ``stamp_ns`` has run to its end + 0.3 s."""
+    assert wait_for(lambda: any(time_to_ns(m.header.stamp) == stamp_ns
+                                for _, m in h.received), 10)
+    last = next(m for _, m in h.received if time_to_ns(m.header.stamp) == stamp_ns)
+    end_ns = stamp_ns + int(duration_to_seconds(last.points[-1].time_from_start) * 1e9)
+    assert wait_sim(h, end_ns + int(0.3e9), 60)
+
+
 def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
     """
     Run case 2 and publish a sphere ``delay`` s after the start; return what was measured.
@@ -127,13 +136,7 @@ def run_trial(h, robot, rid, delay, ahead=AHEAD, tau=None):
                                 for r in mine()), 90), [r['message'] for r in mine()]
     outcome = [r for r in mine() if r.get('replan', {}).get('kind') in ('route', 'rest')][-1]
     if outcome['status'] == 'OK':
-        # Wait for the robot to reach the goal (sim time: the new trajectory's end).
-        stamp = outcome['start_time_ns']
-        assert wait_for(lambda: any(time_to_ns(m.header.stamp) == stamp
-                                    for _, m in h.received), 10)
-        last = next(m for _, m in h.received if time_to_ns(m.header.stamp) == stamp)
-        end_ns = stamp + int(duration_to_seconds(last.points[-1].time_from_start) * 1e9)
-        assert wait_sim(h, end_ns + int(0.3e9), 60)
+        wait_until_run(h, outcome['start_time_ns'])     # the robot reaches the goal
     else:
         assert wait_for(lambda: h.robot_node.active is None and h.robot_node.pending is None,
                         30)
@@ -344,12 +347,7 @@ def test_an_unreadable_marker_does_not_switch_off_the_stop(loop, robot):
                                 and r['status'] == 'OK' for r in mine()), 60), \
         [r['message'] for r in mine()]
     outcome = [r for r in mine() if r.get('replan', {}).get('kind') in ('route', 'rest')][-1]
-    stamp = outcome['start_time_ns']
-    assert wait_for(lambda: any(time_to_ns(m.header.stamp) == stamp
-                                for _, m in loop.received), 10)
-    last = next(m for _, m in loop.received if time_to_ns(m.header.stamp) == stamp)
-    end_ns = stamp + int(duration_to_seconds(last.points[-1].time_from_start) * 1e9)
-    assert wait_sim(loop, end_ns + int(0.3e9), 60)
+    wait_until_run(loop, outcome['start_time_ns'])
     now_ns = loop.robot_node.sim_now_ns()
     assert wait_for(lambda: time_to_ns(loop.states[-1].header.stamp) >= now_ns, 10)
     measured = np.array([list(m.position) for m in loop.states[states_from:]])

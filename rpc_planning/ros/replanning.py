@@ -109,8 +109,12 @@ class ReplanningMixin:
                                                              list(self.obstacles.values())))
         request['options'] = dict(ex.request['options'])
         keys = obstacle_keys(request['obstacles'])
-        added = [o for o, k in zip(request['obstacles'], obstacle_key_list(request['obstacles']))
-                 if k not in ex.checked]
+        key_list = obstacle_key_list(request['obstacles'])
+
+        def unchecked(executing):
+            return [o for o, k in zip(request['obstacles'], key_list)
+                    if k not in executing.checked]
+        added = unchecked(ex)
         period = float(request['options'].get('sample_period', 0.01))
         margin = float(self.param('reaction_margin'))
         clearance = float(self.param('replan_clearance'))
@@ -124,11 +128,10 @@ class ReplanningMixin:
         # 45 mm once). The first one blocked before the next starts is the one stopped (the
         # stop replaces the later ones too, as the robot does).
         runs_before = _runs_before(ex, now_ns)
-        for running, until_ns in runs_before:
+        last = ex
+        for running, until_ns in runs_before + [(ex, None)]:
             r_elapsed = max((now_ns - running.start_ns) * 1e-9, 0.0)
-            r_added = [o for o, k in zip(request['obstacles'],
-                                         obstacle_key_list(request['obstacles']))
-                       if k not in running.checked]
+            r_added = unchecked(running)
             if not r_added or r_elapsed >= float(running.trajectory.duration[0]):
                 continue
             r_collision = CollisionModel(self.robot, [obstacle_from_dict(o, i)
@@ -136,20 +139,18 @@ class ReplanningMixin:
             r_profile = clearance_profile(running.trajectory, r_collision, r_elapsed,
                                           period, keep, stop_below=clearance)
             r_contact = contact_in(r_profile, clearance)
-            if r_contact is not None and r_contact < (until_ns - running.start_ns) * 1e-9:
+            blocked = r_contact is not None and (
+                until_ns is None or r_contact < (until_ns - running.start_ns) * 1e-9)
+            if running is last or blocked:
+                info['min_clearance_m'] = float(r_profile[1].min())
+            if blocked:
                 ex, elapsed, added = running, r_elapsed, r_added
                 collision, profile, contact = r_collision, r_profile, r_contact
                 duration = float(ex.trajectory.duration[0])
-                info.update(elapsed_s=elapsed, new_obstacles=len(added),
-                            before_the_next=True, min_clearance_m=float(profile[1].min()))
+                if running is not last:
+                    info.update(elapsed_s=elapsed, new_obstacles=len(added),
+                                before_the_next=True)
                 break
-        if contact is None and added and elapsed < duration:
-            collision = CollisionModel(self.robot, [obstacle_from_dict(o, i)
-                                                    for i, o in enumerate(added)])
-            profile = clearance_profile(ex.trajectory, collision, elapsed, period, keep,
-                                        stop_below=clearance)
-            contact = contact_in(profile, clearance)
-            info['min_clearance_m'] = float(profile[1].min())
         wall.append(time.perf_counter())
         if contact is None:
             with self._lock:
@@ -235,16 +236,20 @@ class ReplanningMixin:
             stop = plan_stop(self.robot, ex.trajectory, collision, tau_start,
                              contact_in(profile, distance), period, distance,
                              brake_time=brakes, profile=profile)
-        if not stop.before_contact:
-            # Braking from tau_start cannot rest before the contact: brake at once, from the
-            # next sample, as in the late case below. Waiting for tau_start (0.12 s after the
-            # message) took the robot 8-11 mm into a sphere it had 0.13-0.21 s of warning
-            # of; braking at once rests 4-15 mm clear (red team, docs/reliability.md).
+
+        def at_once():
+            # Brake from the next sample, as hard as the limits allow.
             elapsed = max((self.now_ns() - ex.start_ns) * 1e-9, 0.0)
-            sooner = plan_stop(self.robot, ex.trajectory, collision,
-                               min(elapsed + period, duration),
-                               contact_in(profile, clearance) or duration, period, clearance,
-                               brake_time=brakes, profile=profile)
+            return plan_stop(self.robot, ex.trajectory, collision,
+                             min(elapsed + period, duration),
+                             contact_in(profile, clearance) or duration, period, clearance,
+                             brake_time=brakes, profile=profile)
+        if not stop.before_contact:
+            # Braking from tau_start cannot rest before the contact: brake at once, as in the
+            # late case below. Waiting for tau_start (0.12 s after the message) took the robot
+            # 8-11 mm into a sphere it had 0.13-0.21 s of warning of; braking at once rests
+            # 4-15 mm clear (red team, docs/reliability.md).
+            sooner = at_once()
             if sooner.before_contact or sooner.rest_clearance > stop.rest_clearance:
                 stop = sooner
         msg = self._message(stop.trajectory, request)
@@ -254,11 +259,7 @@ class ReplanningMixin:
             # from the next sample (not now + reaction_margin: at 0.5 m/s that margin is 5 cm
             # more at full speed). It reaches the robot after its start; the robot samples it
             # at "now", a little behind the old trajectory (JTC does the same).
-            elapsed = max((self.now_ns() - ex.start_ns) * 1e-9, 0.0)
-            stop = plan_stop(self.robot, ex.trajectory, collision,
-                             min(elapsed + period, duration),
-                             contact_in(profile, clearance) or duration, period, clearance,
-                             brake_time=brakes, profile=profile)
+            stop = at_once()
             msg = self._message(stop.trajectory, request)
         stop_ns = ex.start_ns + int(round(stop.tau_start * 1e9))
         return stop, stop_ns, stop.tau_start, msg

@@ -52,6 +52,11 @@ class Obstacle:
         return float(np.linalg.norm(self.size) / 2)
 
     @property
+    def leaves_base_axis(self):
+        """True when the footprint (``radius``) leaves x = y = 0 free: the RPC can go around."""
+        return float(np.hypot(*self.position[:2])) > self.radius
+
+    @property
     def z_range(self):
         return (float(self.position[2] - self.size[2] / 2),
                 float(self.position[2] + self.size[2] / 2))

@@ -75,10 +75,6 @@ class PlanContext:
         return result
 
 
-def _has_sector(obstacle):
-    return float(np.hypot(*obstacle.position[:2])) > obstacle.radius
-
-
 def _fail(status, message, request_id, started, failure=None):
     result = PlanResult(status, message, request_id=request_id, failure=failure)
     result.timing['total_s'] = time.perf_counter() - started
@@ -185,7 +181,7 @@ def _plan(context, request):
     robot, options, start_q = context.robot, context.options, context.start_q
     obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(request.get('obstacles', []))]
     for obs in obstacles:
-        if not _has_sector(obs):
+        if not obs.leaves_base_axis:
             raise InvalidInputError(f'obstacle {obs.ident!r} covers the base axis of the robot '
                                     '(its footprint contains x = y = 0); the RPC cannot move '
                                     'around it: move or shrink it')
@@ -361,7 +357,7 @@ def _optimise(context, inflate):
     """Stage two (section 5.2): optimise the B-spline's time intervals, then check densely."""
     robot, options = context.robot, context.options
     checks = [] if inflate is None else [JointSpaceCollision(robot, o, inflate=inflate)
-                                         for o in context.obstacles if _has_sector(o)]
+                                         for o in context.obstacles if o.leaves_base_axis]
     kind = T7MEvaluator if options.trajectory_type == 't7m' else TrajectoryEvaluator
     evaluator = kind(robot, context.waypoints, degree=options.degree,
                      objective=options.objective, n_samples=options.n_samples,

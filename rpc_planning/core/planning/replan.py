@@ -281,7 +281,7 @@ def replan_margin(robot, new_obstacles, configurations, wanted):
         if margin <= 0.0:
             return 0.0
         bigger = [obstacle_from_dict(grown(o, margin), i) for i, o in enumerate(new_obstacles)]
-        if all(float(np.hypot(*o.position[:2])) > o.radius for o in bigger) and float(
+        if all(o.leaves_base_axis for o in bigger) and float(
                 CollisionModel(robot, bigger).clearance(configurations).min()) >= MARGIN_FLOOR:
             return margin
         margin *= 0.5
