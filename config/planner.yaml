@@ -7,6 +7,7 @@ rpc_planner:
     objective: force          # force (Eq. 5.45 with Eq. 5.50) | force_inertial | time | time_jerk
     step_radius: 0.10         # R [m], Table 6.1
     d_rel: 0.10               # d_rel [m], Table 6.1 / Eq. 5.9
+    safety_margin: 0.01       # m every obstacle of a request is grown by (tracking error)
     population: 0             # 0 = thesis default (Tables 6.11-6.13, 6.20-6.22)
     iterations: 300           # Tables 6.20-6.22
     tol_cov: 0.001            # tol.cov, Tables 6.20-6.22

@@ -179,14 +179,18 @@ def test_a_failed_plan_from_rest_is_retried_with_the_next_seed():
             return Logger()
 
     node = Node()
-    job = PlanJob({'options': {'seed': 7}, 'obstacles': []}, start_state={'q': HOME},
-                  stamp_ns=5, kind='rest', replan_info={'after_stop': True})
+    job = PlanJob({'options': {'seed': 7, 'safety_margin': 0.01}, 'obstacles': []},
+                  start_state={'q': HOME}, stamp_ns=5, kind='rest',
+                  replan_info={'after_stop': True})
     failed = PlanResult(Status.INFEASIBLE, 'no trajectory')
     seeds = []
     while node._retry_rest(job, failed):
         job = node.submitted[-1]
         assert job.kind == 'rest' and job.stamp_ns == 5 and job.replan_info['after_stop']
-        seeds.append((job.request['options']['seed'], job.replan_info['attempt']))
-    assert seeds == [(8, 2), (9, 3)] and replanning.REST_ATTEMPTS == 3
+        seeds.append((job.request['options']['seed'], job.replan_info['attempt'],
+                      job.request['options']['safety_margin']))
+        assert job.plain_request['options']['safety_margin'] == 0.01   # as requested
+    # The last attempt keeps half the safety margin.
+    assert seeds == [(8, 2, 0.01), (9, 3, 0.005)] and replanning.REST_ATTEMPTS == 3
     assert not Node()._retry_rest(job, PlanResult(Status.GOAL_IN_COLLISION, 'goal'))
     assert not Node()._retry_rest(job, PlanResult(Status.OK, 'planned'))

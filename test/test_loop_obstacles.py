@@ -486,3 +486,41 @@ def test_an_obstacle_before_the_route_starts_is_checked(loop, robot):
         loop.robot_node.set_parameters([Parameter('time_scale', value=OBSTACLE_TIME_SCALE)])
         loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
         assert wait_for(lambda: not loop.planner.queue.active(), 60)
+
+
+def test_the_request_obstacles_keep_room_for_the_tracking_error(loop, robot):
+    """
+    The measured motion stays outside the request's own obstacles, by most of the margin.
+
+    Red team: scene 1022 from where its trial left the robot, planned at clearance 0 from
+    the request's obstacles, came 0.46 mm to sphere o0 and the measured joint states went
+    2.19 mm into it (the tracking error). The node plans with ``safety_margin`` (1 cm): the
+    report says every obstacle got it, and the measured states keep at least half of it
+    from each obstacle as given (FCL on the links).
+    """
+    from test_safety_margin import GRAZED
+    start_q = [1.0808570808959324, 0.40422815156331415, 0.11909889114610404,
+               -1.5707963267948966, 0.0]
+    request = {'request_id': 'tracking-room', 'obstacles': GRAZED['obstacles'],
+               'waypoints': dict(GRAZED['waypoints'],
+                                 cartesian=GRAZED['waypoints']['cartesian'][1:])}
+    assert loop.planner.param('safety_margin') == 0.01
+    loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    assert wait_for(lambda: not loop.planner.obstacles, 10)
+    place_robot(loop, start_q)
+    n_rep, states_from = len(loop.reports), len(loop.states)
+    loop.request_pub.publish(String(data=json.dumps(request)))
+    assert wait_for(lambda: any(r.get('request_id') == 'tracking-room'
+                                for r in loop.reports[n_rep:]), 60)
+    report = next(r for r in loop.reports[n_rep:] if r.get('request_id') == 'tracking-room')
+    assert report['status'] == 'OK', report['message']
+    assert report['start']['transfer'] and report['safety_margins_m'] == [0.01] * 3
+    wait_until_run(loop, report['start_time_ns'])
+    now_ns = loop.robot_node.sim_now_ns()
+    assert wait_for(lambda: time_to_ns(loop.states[-1].header.stamp) >= now_ns, 10)
+    measured = np.array([list(m.position) for m in loop.states[states_from:]
+                         if time_to_ns(m.header.stamp) >= report['start_time_ns']])
+    gaps = [float(CollisionModel(robot, [obstacle_from_dict(o)]).clearance(measured).min())
+            for o in request['obstacles']]
+    RESULTS['tracking room: measured clearance per obstacle [m]'] = np.round(gaps, 4).tolist()
+    assert min(gaps) >= 0.005, gaps

@@ -23,7 +23,8 @@ RELEASED_DEFAULTS = {
     'time_budget_s': None, 'step_radius': 0.10, 'd_rel': 0.10, 'path_only': False,
     'start': 'current',   # issue 13
     'intervals': None,   # issue 16: fixed timing (config/scenarios/t5_roundtrip_table_6_19)
-    'trajectory_type': 'bspline'}   # issue 16: T7M (config/scenarios/t7m_roundtrip)
+    'trajectory_type': 'bspline',   # issue 16: T7M (config/scenarios/t7m_roundtrip)
+    'safety_margin': 0.0}   # the thesis' clearance >= 0 (the node keeps 1 cm, below)
 RELEASED_NODE_DEFAULTS = {
     'algorithm': 'gradient', 'degree': 5, 'objective': 'force', 'step_radius': 0.10, 'd_rel': 0.10,
     'population': 0, 'iterations': 300, 'tol_cov': 1e-3, 'tol_fp': 1e-1, 'seed': 0,
@@ -34,7 +35,8 @@ RELEASED_NODE_DEFAULTS = {
     # issue 13: start state and replanning
     'start': 'current', 'max_state_age': 0.5, 'start_tolerance': 0.01,
     'replan_clearance': 0.01, 'stop_clearance': 0.06, 'rest_start_delay': 0.3,
-    'reaction_margin': 0.1}
+    'reaction_margin': 0.1,
+    'safety_margin': 0.01}   # room for the tracking error around the request's obstacles
 JOINT_REQUEST = {'waypoints': {'joint': [[-0.7854, 0.3831, 0.2380, -0.7854, -1.5708],
                                          [0.7854, 0.1169, 0.2380, 0.7854, 1.5708]]}}
 
@@ -132,7 +134,7 @@ def test_node_declares_what_the_dataclasses_say():
         # (request-only options are not node parameters).
         expected = {k: v for k, v in RELEASED_DEFAULTS.items()
                     if v is not None and k not in ('path_only', 'trajectory_type')}
-        assert node.options() == dict(expected, time_budget_s=30.0)
+        assert node.options() == dict(expected, time_budget_s=30.0, safety_margin=0.01)
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -13,8 +13,8 @@ import pytest
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rpc_planning.ros.testing import Harness, load_scenario, obstacle_markers, planner_alone, \
-    pose_array, publish_scene, wait_for
+from rpc_planning.ros.testing import as_the_node_plans, Harness, load_scenario, \
+    obstacle_markers, planner_alone, pose_array, publish_scene, wait_for
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
 
@@ -265,7 +265,7 @@ def test_plan_request_plans_around_the_topic_obstacles_too(harness, robot):
     node = harness.nodes[0]
     scenario = load_scenario('case1_cube')
     plain = dict(copy.deepcopy(scenario), request_id='json-and-topic')
-    ignoring = plan(copy.deepcopy(plain), robot)          # the JSON cube alone
+    ignoring = plan(as_the_node_plans(node, copy.deepcopy(plain)), robot)   # the JSON cube alone
     q = np.asarray(ignoring.trajectory['positions'])
     sphere = {'type': 'sphere', 'radius': 0.02,
               'position': robot.tool_position(q[len(q) // 2]).tolist()}
@@ -301,7 +301,7 @@ def test_an_obstacle_that_comes_while_a_plan_is_made_is_checked_once_it_is_sent(
     request = copy.deepcopy(CASE)
     request['options'].update(algorithm='pso', iterations=400)   # about a second
     request['request_id'] = 'obstacle-while-planning'
-    offline = plan(copy.deepcopy(request), robot)                  # seeded: the same plan
+    offline = plan(as_the_node_plans(node, copy.deepcopy(request)), robot)   # the same plan
     assert offline.ok, offline.message
     q = np.asarray(offline.trajectory['positions'])
     sphere = {'type': 'sphere', 'radius': 0.02,

@@ -316,25 +316,36 @@ class ReplanningMixin:
         ``replan_clearance`` (``replan.grown``): the replan keeps that room for the tracking
         error, as a kept trajectory must; less where the start or the goal is closer (a stop
         that could not rest that far, an obstacle next to the goal), so that both stay
-        outside (``replan.replan_margin``). ``job.plain_request`` keeps them as they came.
+        outside (``replan.replan_margin``). The request's ``safety_margin``, which plan()
+        applies to every obstacle, counts towards it; ``margin_scale`` scales both.
+        ``job.plain_request`` keeps the obstacles as they came.
         """
+        plain = request
         keys = obstacle_key_list(request['obstacles'])
         new = [o for o, k in zip(request['obstacles'], keys) if k not in ex.planned]
+        # plan() grows every obstacle by the request's safety_margin already (less next to
+        # the start); the new ones get what replan_clearance asks beyond it.
+        options = dict(request.get('options') or {})
+        safety = float(options.get('safety_margin', 0.0))
+        if margin_scale != 1.0 and safety > 0:
+            options['safety_margin'] = safety * margin_scale
+            request = dict(request, options=options)
         margin = 0.0
-        if new:
+        wanted = max(float(self.param('replan_clearance')) - safety, 0.0) * margin_scale \
+            if new else 0.0
+        if wanted > 0:
             # The start and the goal stay outside the grown obstacles (replan.replan_margin).
             configurations = [np.asarray(start_state['q'], float)]
             try:
                 configurations.append(resolve_waypoints(self.robot, request['waypoints'])[-1])
             except Exception:   # the plan itself reports a goal it cannot reach
                 pass
-            margin = replan_margin(self.robot, new, np.array(configurations),
-                                   float(self.param('replan_clearance')) * margin_scale)
+            margin = replan_margin(self.robot, new, np.array(configurations), wanted)
         obstacles = [o if k in ex.planned else grown(o, margin)
                      for o, k in zip(request['obstacles'], keys)]
         job = PlanJob(dict(request, obstacles=obstacles), start_state=start_state, stop=ex,
                       replan_info=dict(info, margin_m=margin), **kwargs)
-        job.plain_request = request
+        job.plain_request = plain
         return job
 
     def _retry_rest(self, job, result):
@@ -348,11 +359,11 @@ class ReplanningMixin:
         attempt = int((job.replan_info or {}).get('attempt', 1))
         if result.ok or result.status not in RETRIED or attempt >= REST_ATTEMPTS:
             return False
-        # The last attempt keeps half the margin from the new obstacles (one rest state next
-        # to the sphere failed with every seed at 1 cm and planned without the margin).
+        # The last attempt keeps half the margins (one rest state next to the sphere failed
+        # with every seed at 1 cm and planned without the margin).
         scale = 0.5 if attempt + 1 == REST_ATTEMPTS else 1.0
         plain = job.plain_request or job.request
-        options = dict(job.request['options'])
+        options = dict(plain.get('options') or {})
         options['seed'] = int(options.get('seed', 0)) + 1
         retry = self._replan_job(dict(plain, options=options), job.stop, job.start_state,
                                  dict(job.replan_info or {}, attempt=attempt + 1),

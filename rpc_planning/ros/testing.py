@@ -25,7 +25,8 @@ from rpc_planning.ros.node_main import SpinThread
 from rpc_planning.ros.planner_node import LATCHED, OBSTACLES
 from rpc_planning.testing import load_scenario, planner_process, rss_kib, wait_for
 
-__all__ = ['Harness', 'call_until_answered', 'check_like_jtc', 'fuzz_messages', 'latched_once',
+__all__ = ['Harness', 'as_the_node_plans', 'call_until_answered', 'check_like_jtc',
+           'fuzz_messages', 'latched_once',
            'load_scenario', 'obstacle_markers', 'planner_alone', 'planner_process', 'pose_array',
            'publish_scene', 'rss_kib', 'send', 'wait_for']
 
@@ -50,6 +51,16 @@ def latched_once(received, convert=None):
         last[:] = [value]
         received.append(value)
     return on_message
+
+
+def as_the_node_plans(node, request):
+    """
+    Return ``request`` with the options the planner ``node`` would plan it with.
+
+    Its parameters, then the request's own options over them (as ``plan_request`` does):
+    an offline ``plan()`` of the result is the node's plan (its safety_margin included).
+    """
+    return dict(request, options=dict(node.options(), **(request.get('options') or {})))
 
 
 def planner_alone(context, **parameters):

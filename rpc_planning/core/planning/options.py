@@ -168,6 +168,16 @@ class PlanOptions:
                                 minimum=0.01, maximum=0.5)
     d_rel: float = option(0.10, 'relative distance d_rel [m]', float, 'Eq. 5.9, Table 6.1',
                           minimum=0.0, maximum=0.5)
+    # 0 in plan() (the thesis' constraint: clearance >= 0, Eq. 5.52-5.54, and its
+    # reproduction); the node plans for a robot that tracks its trajectory a few mm off
+    # (the red team's measured states went 1.1-3.95 mm into obstacles planned at 0:
+    # docs/loop.md), so its default is replan_clearance's 1 cm.
+    safety_margin: float = option(0.0, 'distance [m] the trajectory keeps from every obstacle '
+                                  'of the request, room for the tracking error: each is '
+                                  'planned grown by it, less (halved) where a waypoint or the '
+                                  'start is closer to it; the report gives safety_margins_m',
+                                  float, "TrajOpt's safety margin; docs/loop.md", minimum=0.0,
+                                  maximum=0.1, node_default=0.01)
     path_only: bool = option(False, 'stop after the intermediate-point path', bool,
                              node=False)
     intervals: Optional[list] = option(None, 'fixed time intervals h_i [s] between the joint '

@@ -23,6 +23,7 @@ from rpc_planning.core.planning.optim.slsqp import feasible_start
 from rpc_planning.core.planning.options import PlanOptions
 from rpc_planning.core.planning.path_search import check_waypoints, plan_waypoint_path
 from rpc_planning.core.planning.regions import JointSpaceCollision
+from rpc_planning.core.planning.replan import grown, obstacle_margins
 from rpc_planning.core.planning.repair import MAX_ROUNDS, check_and_repair, describe_candidate
 from rpc_planning.core.planning.result import STATUS_FAILURES, Failure, PlanResult
 from rpc_planning.core.planning.t7m import T7MEvaluator
@@ -59,6 +60,8 @@ class PlanContext:
     trajectory_started: float = 0.0
     warm_start: Optional[dict] = None
     warm_used: bool = False       # the old path or the old times were used (plan's fallback)
+    #: How far each obstacle of the request was grown (options.safety_margin), request order.
+    safety_margins: Optional[list] = None
     _options_dict: Optional[dict] = None
 
     def options_dict(self):
@@ -69,6 +72,15 @@ class PlanContext:
 
     def result(self, status, message, failure=None, **fields):
         """Build a :class:`PlanResult` with this plan's id and its total time stamped now."""
+        if self.safety_margins is not None:
+            fields.setdefault('safety_margins_m', [float(m) for m in self.safety_margins])
+            reduced = [f'{o.ident} {m * 1e3:.1f} mm' for o, m in
+                       zip(self.obstacles, self.safety_margins)
+                       if m < self.options.safety_margin]
+            if reduced and status is Status.OK:
+                message = (f'{message}; safety margin {self.options.safety_margin * 1e3:.1f} mm '
+                           f'reduced for {", ".join(reduced)}: a waypoint or the start is '
+                           'closer to it (move the waypoint away for the full margin)')
         result = PlanResult(status=status, message=message, request_id=self.request_id,
                             failure=failure, **fields)
         result.timing['total_s'] = time.perf_counter() - self.started
@@ -205,6 +217,15 @@ def _plan(context, request):
                                     'reached from the request')
         raise InvalidInputError(f'waypoints {index} and {index + 1} are identical; remove the '
                                 'duplicate')
+    if options.safety_margin > 0 and obstacles:
+        # Room for the tracking error (options.safety_margin): each obstacle is planned grown,
+        # less where a waypoint or the start is closer to it (replan.obstacle_margins).
+        context.safety_margins = obstacle_margins(robot, request['obstacles'], q_way,
+                                                  options.safety_margin)
+        obstacles = [obstacle_from_dict(grown(o, m), i) for i, (o, m) in
+                     enumerate(zip(request['obstacles'], context.safety_margins))]
+    elif obstacles:
+        context.safety_margins = [0.0] * len(obstacles)
     context.obstacles = obstacles
     context.collision = collision = CollisionModel(robot, obstacles) if obstacles else None
     path = None

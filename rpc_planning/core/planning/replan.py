@@ -13,6 +13,8 @@ ROS-free; the planner node calls it when the obstacle set changes while a trajec
   the new obstacles, :class:`PlanningTimeEstimate` the planning time reserved before a
   splice.
 """
+import math
+
 import numpy as np
 
 from rpc_planning.core.planning.obstacles import LINK_GEOMETRY
@@ -286,6 +288,58 @@ def replan_margin(robot, new_obstacles, configurations, wanted):
             return margin
         margin *= 0.5
     return 0.0
+
+
+#: How far growing an obstacle by m moves its farthest surface point: a cube's corner by
+#: sqrt(3) m (:func:`grown` moves the faces by m), a cylinder's rim by sqrt(2) m, a
+#: sphere's surface by m.
+GROWTH_REACH = {'cube': math.sqrt(3.0), 'box': math.sqrt(3.0), 'cylinder': math.sqrt(2.0),
+                'sphere': 1.0}
+
+
+def obstacle_margins(robot, obstacles, configurations, wanted):
+    """
+    Return how far [m] each obstacle may be grown (``grown``), each at most ``wanted``.
+
+    The request's safety margin (``options.safety_margin``): every configuration (start,
+    waypoints, goal; shape (k, 5)) stays :data:`MARGIN_FLOOR` clear of each grown obstacle
+    and no grown obstacle covers the base axis; an obstacle closer than that to one of them
+    gets a margin halved until it is (at most 8 times, then 0), the others keep ``wanted``.
+    Per obstacle, not one margin for all as :func:`replan_margin`: a waypoint next to one
+    obstacle takes no room from the others.
+
+    Returns
+    -------
+    list of float, one per obstacle (request order)
+
+    """
+    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+    if not obstacles or wanted <= 0:
+        return [0.0] * len(obstacles)
+    configurations = np.atleast_2d(np.asarray(configurations, float))
+    margins = []
+    for index, entry in enumerate(obstacles):
+        plain = float(CollisionModel(robot, [obstacle_from_dict(entry, index)])
+                      .clearance(configurations).min())
+        margin = min(float(wanted), plain - MARGIN_FLOOR)
+        reach = GROWTH_REACH.get(entry.get('type'), math.sqrt(3.0))
+        for _ in range(8):
+            if margin <= 0.0:
+                margin = 0.0
+                break
+            bigger = obstacle_from_dict(grown(entry, margin), index)
+            # Clear by construction when even the farthest-moving surface point stays
+            # MARGIN_FLOOR away; otherwise FCL decides.
+            if bigger.leaves_base_axis and (
+                    plain - reach * margin >= MARGIN_FLOOR or float(
+                        CollisionModel(robot, [bigger]).clearance(configurations).min())
+                    >= MARGIN_FLOOR):
+                break
+            margin *= 0.5
+        else:
+            margin = 0.0
+        margins.append(margin)
+    return margins
 
 
 def remaining_waypoints(robot, trajectory, waypoints, t_from, period=0.01):

@@ -68,6 +68,10 @@ class PlanResult:
     violations: Optional[dict] = None
     path: Optional[dict] = None
     min_clearance_m: Optional[float] = None
+    #: How far each obstacle of the request was grown before planning (options.
+    #: safety_margin; request order): min_clearance_m is to the grown ones, so the obstacles
+    #: as given are at least min_clearance_m + their margin away.
+    safety_margins_m: Optional[list] = None
     spline: Any = None
     failure: Optional[Failure] = None
     #: The published points the final check passed (verify.PublishedTrajectory): what the
@@ -89,7 +93,7 @@ class PlanResult:
                'error_code': self.status.error_code, 'message': self.message,
                'timing': self.timing}
         for key in ('algorithm', 'objective', 'peaks', 'limits', 'violations', 'path',
-                    'min_clearance_m'):
+                    'min_clearance_m', 'safety_margins_m'):
             value = getattr(self, key)
             if value is not None:
                 out[key] = value
