@@ -29,6 +29,25 @@ def random_configurations(robot, rng: np.random.Generator, n: int, margin: float
     return rng.uniform(lower + margin * span, upper - margin * span, (n, 5))
 
 
+def published_clearance(robot, result, obstacles, period: float = 1e-3) -> np.ndarray:
+    """
+    Clearance (m) of what ``result`` publishes to each obstacle as given, shape (k,).
+
+    The points, and the quintics joint_trajectory_controller interpolates between them,
+    sampled every ``period`` s: the motion the robot is told to follow, not the optimiser's
+    samples. ``obstacles`` are request entries (dicts); FCL on the links.
+    """
+    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
+    from rpc_planning.core.planning.verify import jtc_at, jtc_quintics
+    points = result.points
+    coeffs, dt = jtc_quintics(points)
+    end = float(points.t[-1])
+    t_fine = np.linspace(0.0, end, int(np.ceil(end / period)) + 1)
+    q = np.concatenate((points.positions, jtc_at(coeffs, dt, points.t, t_fine)))
+    return np.array([CollisionModel(robot, [obstacle_from_dict(o, i)]).clearance(q).min()
+                     for i, o in enumerate(obstacles)])
+
+
 def load_scenario(name: str) -> dict:
     """Load a shipped scenario (``t5``, ``case1_cube`` ...) or scenario file as a request dict."""
     return rpc_io.load_scenario(rpc_io.scenario_path(name))

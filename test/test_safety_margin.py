@@ -16,8 +16,8 @@ import pytest
 from rpc_planning.core.planning import replan as rp
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
-from rpc_planning.core.planning.verify import jtc_at, jtc_quintics
 from rpc_planning.core.planning.waypoints import resolve_waypoints
+from rpc_planning.testing import published_clearance
 
 TOOL_DOWN = [-math.pi / 2, 0.0]
 # bench_online.random_scene's scene 1022 with the red team's start (the node prepends it, a
@@ -49,21 +49,6 @@ NEXT_TO_WAYPOINT = {
          'position': [0.04854827172767229, 0.40096150976733685, 0.48068032981272446]},
         {'id': 'o2', 'type': 'sphere', 'radius': 0.04602491070030477,
          'position': [-0.041982551862347006, 0.40791288689260097, 0.33798850376611356]}]}
-
-
-def published_clearance(robot, result, obstacles):
-    """
-    Clearance to ``obstacles`` (as given) of what is published, per obstacle, shape (k,).
-
-    The points, and the controller's quintics between them at 1 ms: the motion the robot is
-    told to follow, not the optimiser's samples.
-    """
-    points = result.points
-    coeffs, dt = jtc_quintics(points)
-    t_fine = np.linspace(0.0, float(points.t[-1]), int(points.t[-1] * 1000) + 1)
-    q = np.concatenate((points.positions, jtc_at(coeffs, dt, points.t, t_fine)))
-    return np.array([CollisionModel(robot, [obstacle_from_dict(o, i)]).clearance(q).min()
-                     for i, o in enumerate(obstacles)])
 
 
 def with_margin(request, margin):
