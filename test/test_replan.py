@@ -165,6 +165,13 @@ def test_planning_time_estimate_from_measurements():
     estimate.add(16.0, 'rest')
     assert estimate.value('route') == pytest.approx(0.45)
     assert estimate.value('rest') == pytest.approx(24.0)
+    # A slow route is forgotten after ROUTE_MEMORY replans without one (red team: a 3.9 s
+    # route kept the estimate at 5.8 s, no route was tried, so none was measured again).
+    estimate.add(3.9, 'route')
+    for k in range(rp.PlanningTimeEstimate.ROUTE_MEMORY):
+        assert estimate.value('route') == pytest.approx(5.85), k
+        estimate.add(0.1, 'rest')
+    assert estimate.value('route') == pytest.approx(0.15)   # from the last three rests
 
 
 def test_report_schema_enums_are_the_status_values():

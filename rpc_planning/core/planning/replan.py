@@ -165,28 +165,43 @@ class PlanningTimeEstimate:
     has been measured: a replan starts from a known path and plans in a fraction of a full
     plan's time (docs/benchmarks.md, "Replan latency"), so full plans would reserve too much
     and leave no route before the braking point. Until then, from every plan. Routes are
-    estimated from routes once one has been measured: a route from a moving state took 0.08
-    to 1.3 s where a plan from rest took 0.1 s (docs/loop.md), and a plan from rest that took
-    16 s under load had kept every route from being tried for the next five reactions.
+    estimated from the routes among the last :data:`ROUTE_MEMORY` replans: a route from a
+    moving state took 0.08 to 1.3 s where a plan from rest took 0.1 s (docs/loop.md), and a
+    plan from rest that took 16 s under load had kept every route from being tried for the
+    next five reactions. With no route among them, from the replans again: one slow route
+    made an estimate so long that no route was tried, so none was measured, and the estimate
+    stayed (red team, docs/reliability.md). An estimate too short costs a route that misses
+    its splice, and the stop runs on.
     """
 
     REPLAN_KINDS = ('route', 'rest')
+    #: Replans a route's measurement counts for.
+    ROUTE_MEMORY = 10
 
     def __init__(self, initial, factor=1.5, window=5, floor=0.05):
         self.samples = []
-        self.replan_samples = []
-        self.route_samples = []
+        self.replans = []            # (kind, seconds) of the last replans, oldest first
         self.initial = float(initial)
         self.factor = float(factor)
         self.window = int(window)
         self.floor = float(floor)
 
+    @property
+    def replan_samples(self):
+        """The last ``window`` replans' times (s)."""
+        return [seconds for _, seconds in self.replans[-self.window:]]
+
+    @property
+    def route_samples(self):
+        """The times (s) of the last ``window`` routes among the last ROUTE_MEMORY replans."""
+        return [seconds for kind, seconds in self.replans[-self.ROUTE_MEMORY:]
+                if kind == 'route'][-self.window:]
+
     def add(self, seconds, kind='plan'):
         self.samples = (self.samples + [float(seconds)])[-self.window:]
         if kind in self.REPLAN_KINDS:
-            self.replan_samples = (self.replan_samples + [float(seconds)])[-self.window:]
-        if kind == 'route':
-            self.route_samples = (self.route_samples + [float(seconds)])[-self.window:]
+            memory = max(self.window, self.ROUTE_MEMORY)
+            self.replans = (self.replans + [(kind, float(seconds))])[-memory:]
 
     def value(self, kind='plan'):
         choices = [self.route_samples if kind == 'route' else [],
