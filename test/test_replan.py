@@ -291,3 +291,37 @@ def test_the_replan_margin_keeps_the_start_and_the_goal_outside(robot, rng):
     assert margin <= gap - rp.MARGIN_FLOOR + 1e-12
     assert CollisionModel(robot, [obstacle_from_dict(rp.grown(sphere, 0.01))]).clearance(
         goal[None])[0] < 0.0                                      # the old, goal-blind margin
+
+
+def test_a_start_just_past_a_joint_limit_starts_on_it(robot):
+    """
+    A measured state a little past a joint limit starts on the limit; farther out is refused.
+
+    d3 at 0.302 m (limit 0.3 m) failed PLANNING_FAILED after 3 s of OMPL ("sphere stepping
+    is blocked"). As MoveIt's FixStartStateBounds: within start_tolerance of the limit the
+    start is moved onto it (``start.clamped``); beyond, START_STATE_INVALID names the joint,
+    at once. (The mock robot's plant stops at its limits; a real robot's encoders can
+    report such a state.)
+    """
+    from rpc_planning.core.errors import Status
+    from rpc_planning.testing import load_scenario
+    request = load_scenario('case2_cube')
+    request['options'] = {}
+    lower, upper = robot.joint_limits
+    rest = np.array([-0.555, 0.2883, upper[2] + 0.002, -np.pi / 2, 0.0])
+    out, start, info = rp.start_from(robot, request, rest, 0.01)
+    assert info['clamped'] == pytest.approx([0.0, 0.0, -0.002, 0.0, 0.0], abs=1e-12)
+    assert info['q'] == rest.tolist()                        # the report keeps the measured
+    assert start['q'][2] == upper[2] and robot.within_limits(start['q'][None]).all()
+    result = plan(out, robot, start_state=start)
+    assert result.ok, result.message
+    assert result.trajectory['positions'][0] == pytest.approx(start['q'].tolist(), abs=1e-12)
+    # Unclamped, as it came before (the test can fail): plan() refuses it.
+    refused = plan(out, robot, start_state={'q': rest, 'derivatives': np.zeros((3, 5))})
+    assert refused.status is Status.START_STATE_INVALID, refused.message
+    assert 'rpc_joint3 at 0.3020' in refused.message and refused.timing['total_s'] < 0.5
+    far = rest.copy()
+    far[2] = upper[2] + 0.02
+    out, start, info = rp.start_from(robot, request, far, 0.01)
+    assert 'clamped' not in info
+    assert plan(out, robot, start_state=start).status is Status.START_STATE_INVALID

@@ -59,6 +59,7 @@ class Status(enum.Enum):
     START_IN_COLLISION = -10  # START_STATE_IN_COLLISION
     GOAL_IN_COLLISION = -12   # GOAL_IN_COLLISION
     ROBOT_STATE_STALE = -23   # ROBOT_STATE_STALE: no joint_states newer than max_state_age
+    START_STATE_INVALID = -26  # START_STATE_INVALID: the start outside the joint limits
     INVALID_GOAL = -27        # GOAL_STATE_INVALID: joint waypoint outside Table 4.2's limits
     UNREACHABLE = -31         # NO_IK_SOLUTION
     INVALID_INPUT = -100      # (none in MoveIt) malformed request: JSON, schema, NaN, markers

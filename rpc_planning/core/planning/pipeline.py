@@ -198,6 +198,16 @@ def _plan(context, request):
                                     '(its footprint contains x = y = 0); the RPC cannot move '
                                     'around it: move or shrink it')
     if start_q is not None:
+        lower, upper = robot.joint_limits
+        beyond = np.maximum(start_q - upper, lower - start_q)
+        if np.any(beyond > 1e-9):
+            j = int(np.argmax(beyond))
+            return context.result(
+                Status.START_STATE_INVALID,
+                f'the start state is outside the joint limits: {robot.joint_names[j]} at '
+                f'{start_q[j]:.4f}, its range [{lower[j]:.4f}, {upper[j]:.4f}] (Table 4.2); '
+                'move the robot inside its range (the node takes a measured state up to '
+                'start_tolerance beyond a limit onto it)')
         request = dict(request, waypoints=dict(request['waypoints']))
         if 'cartesian' in request['waypoints']:
             cart = [list(p) for p in request['waypoints']['cartesian']]

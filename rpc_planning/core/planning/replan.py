@@ -216,9 +216,11 @@ def start_from(robot, request, q_now, tolerance):
     Plan the request from the current state ``q_now`` (MoveIt's current-state start).
 
     The trajectory starts exactly at ``q_now`` (``plan(start_state=)`` replaces the first
-    waypoint). If the first waypoint is farther than ``tolerance`` from it (largest joint
-    difference, rad or m), a transfer is prepended: ``q_now`` becomes a new first waypoint, so
-    the transfer is planned, collision-checked and optimised with the rest, in one trajectory.
+    waypoint), or on a joint limit that ``q_now`` is past by at most ``tolerance`` (the
+    report's ``start.clamped``, per joint). If the first waypoint is farther than
+    ``tolerance`` from it (largest joint difference, rad or m), a transfer is prepended:
+    ``q_now`` becomes a new first waypoint, so the transfer is planned, collision-checked and
+    optimised with the rest, in one trajectory.
 
     Returns
     -------
@@ -231,6 +233,16 @@ def start_from(robot, request, q_now, tolerance):
     waypoints = dict(request['waypoints'])
     info = {'mode': 'current', 'q': q_now.tolist(), 'tolerance': float(tolerance),
             'transfer': False, 'distance': None}
+    # A measured state a little past a joint limit (a real robot's encoders report one; the
+    # mock robot's plant stops at its limits) starts on the limit, as MoveIt's
+    # FixStartStateBounds does within start_state_max_bounds_error: the robot takes a first
+    # point within start_tolerance of where it rests. Farther out, plan() refuses the start
+    # (START_STATE_INVALID) at once; before, the path stage failed after 3 s of OMPL.
+    lower, upper = robot.joint_limits
+    inside = np.clip(q_now, lower, upper)
+    if np.any(inside != q_now) and np.abs(inside - q_now).max() <= tolerance:
+        info['clamped'] = (inside - q_now).tolist()
+        q_now = inside
     from rpc_planning.core.planning.pipeline import resolve_waypoints
     first = dict(waypoints)
     key = 'joint' if 'joint' in waypoints else 'cartesian'

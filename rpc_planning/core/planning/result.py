@@ -13,6 +13,7 @@ class Failure(enum.Enum):
     INVALID_GOAL = 'invalid_goal'                    # joint waypoint outside the limits
     UNREACHABLE = 'unreachable'                      # no IK solution for a waypoint
     START_IN_COLLISION = 'start_in_collision'
+    START_STATE_INVALID = 'start_state_invalid'      # the start outside the joint limits
     GOAL_IN_COLLISION = 'goal_in_collision'
     NO_PATH = 'no_path'                              # stage one (section 5.1) found no path
     NO_FEASIBLE_TRAJECTORY = 'no_feasible_trajectory'  # the optimiser found nothing feasible
@@ -31,6 +32,7 @@ STATUS_FAILURES = {Status.INVALID_INPUT: Failure.INVALID_INPUT,
                    Status.INVALID_GOAL: Failure.INVALID_GOAL,
                    Status.UNREACHABLE: Failure.UNREACHABLE,
                    Status.START_IN_COLLISION: Failure.START_IN_COLLISION,
+                   Status.START_STATE_INVALID: Failure.START_STATE_INVALID,
                    Status.GOAL_IN_COLLISION: Failure.GOAL_IN_COLLISION,
                    Status.INFEASIBLE: Failure.NO_FEASIBLE_TRAJECTORY,
                    Status.TIMED_OUT: Failure.TIME_BUDGET,
