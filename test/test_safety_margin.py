@@ -177,3 +177,21 @@ def _corner_probes(obstacle):
         rim = np.array([obstacle['radius'], 0.0, obstacle['height'] / 2])
         return [centre + rim + np.array([1.0, 0.0, 1.0]) / math.sqrt(2.0) * 0.05]
     return [centre + np.array([0.0, 0.0, obstacle['radius'] + 0.05])]
+
+
+def test_a_failure_with_a_margin_says_that_a_smaller_one_may_plan(robot):
+    """INFEASIBLE or PLANNING_FAILED with grown obstacles names the margin (what to change)."""
+    from rpc_planning.core.errors import Status
+    from rpc_planning.core.planning.options import PlanOptions
+    from rpc_planning.core.planning.pipeline import PlanContext
+    context = PlanContext(robot=robot, options=PlanOptions.from_dict({'safety_margin': 0.01}),
+                          started=0.0)
+    context.obstacles = [obstacle_from_dict(o, i) for i, o in enumerate(GRAZED['obstacles'])]
+    context.safety_margins = [0.01, 0.01, 0.004]
+    for status in (Status.INFEASIBLE, Status.PLANNING_FAILED):
+        message = context.result(status, 'no trajectory').message
+        assert 'safety_margin 10.0 mm; a smaller one may plan' in message, message
+    assert context.result(Status.GOAL_IN_COLLISION, 'goal').message == 'goal'
+    assert 'reduced for o2 4.0 mm' in context.result(Status.OK, 'trajectory planned').message
+    context.safety_margins = [0.0] * 3
+    assert context.result(Status.INFEASIBLE, 'no trajectory').message == 'no trajectory'

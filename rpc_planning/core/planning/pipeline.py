@@ -81,6 +81,12 @@ class PlanContext:
                 message = (f'{message}; safety margin {self.options.safety_margin * 1e3:.1f} mm '
                            f'reduced for {", ".join(reduced)}: a waypoint or the start is '
                            'closer to it (move the waypoint away for the full margin)')
+            elif status in (Status.INFEASIBLE, Status.PLANNING_FAILED) and \
+                    max(self.safety_margins, default=0.0) > 0:
+                # What to change: the margin may be what leaves no room (bench_safety_margin:
+                # 3 of 100 replans around a new sphere).
+                message = (f'{message} (planned with every obstacle grown by safety_margin '
+                           f'{self.options.safety_margin * 1e3:.1f} mm; a smaller one may plan)')
         result = PlanResult(status=status, message=message, request_id=self.request_id,
                             failure=failure, **fields)
         result.timing['total_s'] = time.perf_counter() - self.started
