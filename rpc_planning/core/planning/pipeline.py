@@ -29,7 +29,7 @@ from rpc_planning.core.planning.result import STATUS_FAILURES, Failure, PlanResu
 from rpc_planning.core.planning.t7m import T7MEvaluator
 from rpc_planning.core.planning.validity import ValidityChecker
 from rpc_planning.core.planning.waypoints import resolve_from, resolve_waypoints
-from rpc_planning.core.planning.verify import verify
+from rpc_planning.core.planning.verify import TOLERANCE as VERIFY_TOLERANCE, verify
 
 __all__ = ['Failure', 'PlanContext', 'PlanOptions', 'PlanResult', 'plan', 'resolve_waypoints']
 
@@ -204,9 +204,11 @@ def _plan(context, request):
                                     '(its footprint contains x = y = 0); the RPC cannot move '
                                     'around it: move or shrink it')
     if start_q is not None:
+        # Beyond the final check's own round-off (verify.TOLERANCE of the range): a splice
+        # state of a checked trajectory always passes.
         lower, upper = robot.joint_limits
-        beyond = np.maximum(start_q - upper, lower - start_q)
-        if np.any(beyond > 1e-9):
+        beyond = np.maximum(start_q - upper, lower - start_q) / (upper - lower)
+        if np.any(beyond > VERIFY_TOLERANCE):
             j = int(np.argmax(beyond))
             return context.result(
                 Status.START_STATE_INVALID,
