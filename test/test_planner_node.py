@@ -297,6 +297,48 @@ def test_start_current_without_a_fresh_state_is_robot_state_stale(harness, robot
     node.joint_state = None
 
 
+def test_a_measured_state_past_a_joint_limit(harness, robot):
+    """
+    ``start: current`` from joint_states past d3's limit.
+
+    Within start_tolerance the plan starts on the limit; beyond it, START_STATE_INVALID (-26),
+    and the node serves the next request.
+    """
+    from sensor_msgs.msg import JointState
+    from rpc_planning.ros.conversions import ns_to_time
+    node = harness.nodes[0]
+    pub = harness.client.create_publisher(JointState, 'joint_states', 10)
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 10)
+    upper = robot.joint_limits[1]
+    request = load_scenario('case1_cube')
+    request['options']['start'] = 'current'
+    try:
+        for rid, d3, status in (('past-limit-near', upper[2] + 0.002, 'OK'),
+                                ('past-limit-far', upper[2] + 0.05, 'START_STATE_INVALID')):
+            q = robot.inverse_kinematics(np.asarray(request['waypoints']['cartesian'][0]))
+            q[2] = d3
+            state = JointState(name=list(robot.joint_names), position=q.tolist())
+            state.header.stamp = ns_to_time(node.get_clock().now().nanoseconds)
+            node.joint_state = None
+            pub.publish(state)
+            assert wait_for(lambda: node.joint_state is not None, 10)
+            request['request_id'] = rid
+            harness.request_pub.publish(String(data=json.dumps(request)))
+            assert wait_for(lambda: any(r.get('request_id') == rid for r in harness.reports), 60)
+            report = [r for r in harness.reports if r.get('request_id') == rid][-1]
+            assert report['status'] == status, report['message']
+            if status == 'OK':
+                assert report['start']['clamped'][2] == pytest.approx(-0.002, abs=1e-9)
+                assert wait_for(lambda: harness.trajectories and harness.trajectories[-1]
+                                .points[0].positions[2] == pytest.approx(upper[2]), 10)
+            else:
+                assert report['error_code'] == -26 and 'rpc_joint3 at 0.3500' in \
+                    report['message'], report['message']
+    finally:
+        harness.destroy(pub)
+        node.joint_state = None
+
+
 def test_invalid_parameter_update_refused(harness):
     node = harness.nodes[0]
     from rclpy.parameter import Parameter
