@@ -325,3 +325,37 @@ def test_a_start_just_past_a_joint_limit_starts_on_it(robot):
     out, start, info = rp.start_from(robot, request, far, 0.01)
     assert 'clamped' not in info
     assert plan(out, robot, start_state=start).status is Status.START_STATE_INVALID
+
+
+def test_a_start_with_its_wrist_off_the_tool_angles_at_the_edge_of_the_reach(robot):
+    """
+    A measured start whose wrist is off the request's tool angles plans from where it is.
+
+    Red team (trial re-run, random_1003): the robot rested at the edge of its reach with
+    theta4 0.05 rad off the tool-down angle (its tracking error); with the tool down its own
+    tool point needs d3 = 0.3019 m (limit 0.3), so every Cartesian leg from it was blocked and
+    three trials failed PLANNING_FAILED after 30 s of OMPL. The path stage now starts at the
+    arm joints' point with the request's wrist; the trajectory starts at the measured state.
+    """
+    request = {
+        'waypoints': {'cartesian': [[-0.1162612146934614, 0.2041987208387408, 0.4826102621763626],
+                                    [0.4092805745357653, 0.16092129928548293,
+                                     0.24837910453115292]],
+                      'tool_angles': [-np.pi / 2, 0.0]},
+        'obstacles': [
+            {'id': 'o0', 'type': 'sphere', 'radius': 0.03927881732906328,
+             'position': [0.13875745582967303, 0.33106850902566376, 0.46089569335192493]},
+            {'id': 'o1', 'type': 'cube', 'edge': 0.09705639805836536,
+             'position': [-0.04444497843173123, 0.4321405757326243, 0.4906263904883828]},
+            {'id': 'o2', 'type': 'cube', 'edge': 0.05310268165035667,
+             'position': [-0.10749206656023336, 0.2824825791431724, 0.4802611580430841]}],
+        'options': {'seed': 0, 'safety_margin': 0.01}}
+    here = robot.inverse_kinematics(np.array([-0.4764, 0.1395, 0.4332]),
+                                    tool_angles=[-np.pi / 2 + 0.05, 0.0])
+    with pytest.raises(Exception, match='rpc_joint3'):
+        robot.inverse_kinematics(robot.tool_position(here))       # tool down: past d3's limit
+    out, start, info = rp.start_from(robot, request, here, 0.01)
+    assert info['transfer']
+    result = plan(out, robot, start_state=start)
+    assert result.ok, result.message
+    np.testing.assert_allclose(result.trajectory['positions'][0], here, atol=1e-12)

@@ -219,7 +219,8 @@ def _plan(context, request):
         request = dict(request, waypoints=dict(request['waypoints']))
         if 'cartesian' in request['waypoints']:
             cart = [list(p) for p in request['waypoints']['cartesian']]
-            cart[0] = robot.tool_position(start_q).tolist()
+            cart[0] = robot.tool_position(_with_tool_angles(
+                start_q, request['waypoints'].get('tool_angles'))).tolist()
             request['waypoints']['cartesian'] = cart
         else:
             joint = [list(p) for p in request['waypoints']['joint']]
@@ -313,6 +314,23 @@ def _plan(context, request):
     if via and result.algorithm is not None:
         result.algorithm['repairs'] = via + list(result.algorithm.get('repairs', []))
     return result
+
+
+def _with_tool_angles(q, tool_angles):
+    """
+    ``q`` (5,) with theta4, theta5 set to the request's ``tool_angles`` (None: tool down).
+
+    The path stage steps the tool point with the request's tool angles. A measured start
+    holds its wrist off them by the tracking error (0.05 rad on theta4): its own tool point
+    then needs d3 beyond its limit with the tool down at the edge of the reach, and every
+    leg from it was blocked (red team: three trials failed PLANNING_FAILED after 30 s of OMPL
+    at d3 = 0.3019 m). The arm joints' point with the request's wrist is reachable by
+    construction; the trajectory itself still starts at ``q``.
+    """
+    from rpc_planning.core.model.kinematics import TOOL_DOWN
+    out = np.array(q, dtype=float)
+    out[3:5] = TOOL_DOWN if tool_angles is None else tool_angles
+    return out
 
 
 #: Rounds of via points around a contact the final check finds (_plan, _via_points).
