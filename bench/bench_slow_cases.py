@@ -8,11 +8,14 @@ path length and the split (path, optimiser, final check with its repairs).
 - ``rest_next_to_via``: the red team's random trial run2 #14 (docs/reliability.md). The robot
   braked to rest 0.09 s into a transfer; the plan from rest goes through the request's first
   waypoint, 0.3 mm from cylinder o0, around the new 2.9 cm cube: a 24-point path, 11.6 s of
-  motion. Measured 2026-12-24 (with `.ci/run` beside it): 2.2-2.5 s at the node's 1 cm
-  (19-21 points, all of it the optimiser: SLSQP on 18-20 intervals, then the PSO fallback),
-  4.5-8.5 s with no margin (3-6 s of it the final check's 4-5 collision back-offs, each a
-  full re-optimisation); in the loop, under load, the plan from rest ran out of its 30 s
-  planning budget.
+  motion. In the loop, under load, the plan from rest ran out of its 30 s planning budget.
+  Its time is chaotic in the path: at d95a75e (with `.ci/run` beside it) 2.2-2.5 s at the
+  node's 1 cm (19-21 points, all of it the optimiser: SLSQP on 18-20 intervals, then the PSO
+  fallback) and 4.5-8.5 s with no margin (the final check's 4-5 collision back-offs, each a
+  full re-optimisation); at 79b29e3, whose path starts a few nanometres elsewhere
+  (``pipeline._with_tool_angles``), 7.4-15.5 s at 1 cm and 1.7-18.0 s at 0 (idle machine):
+  a first round whose final check fails its repairs, then a via-point round. The timing
+  columns are the last round's.
 
 Run: .venv/bin/python bench/bench_slow_cases.py
 """
