@@ -27,25 +27,15 @@ import numpy as np
 from rpc_planning.core.model.robot import RpcRobot
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.warmup import warm_up
+from rpc_planning.testing import RED_TEAM_SCENE_1014
 
-TOOL_DOWN = [-np.pi / 2, 0.0]
 CASES = {
     'rest_next_to_via': {
         'start_q': [0.35353015, 0.34495377, 0.15460706, -1.57079633, 0.0],
         'request': {
-            'waypoints': {'cartesian': [
-                None,     # the start state's tool point
-                [0.11839075986011716, 0.3774166042698369, 0.2140514142590238],
-                [-0.39483851562617334, 0.15795850533383787, 0.5037245753935831]],
-                'tool_angles': TOOL_DOWN},
-            'obstacles': [
-                {'id': 'o0', 'type': 'cylinder', 'radius': 0.052147781436000226,
-                 'height': 0.13036945359000057,
-                 'position': [0.07991675311077462, 0.41836469821733313, 0.49751543559632416]},
-                {'id': 'o1', 'type': 'cube', 'edge': 0.08352580073988844,
-                 'position': [0.04854827172767229, 0.40096150976733685, 0.48068032981272446]},
-                {'id': 'o2', 'type': 'sphere', 'radius': 0.04602491070030477,
-                 'position': [-0.041982551862347006, 0.40791288689260097, 0.33798850376611356]},
+            'waypoints': dict(RED_TEAM_SCENE_1014['waypoints'], cartesian=[
+                None] + RED_TEAM_SCENE_1014['waypoints']['cartesian']),   # None: the start's
+            'obstacles': RED_TEAM_SCENE_1014['obstacles'] + [
                 {'id': 'new', 'type': 'cube', 'edge': 0.028589538329306087,
                  'position': [-0.023752489161092953, 0.25598061749106393, 0.5543238500768716]}]}},
 }

@@ -17,6 +17,22 @@ from rpc_planning.core.thesis_tables import thesis_tables
 # Table 6.16: joint-space key points of trajectories T5/T7, shape (7, 5).
 T5_KEY_POINTS = thesis_tables().t5_key_points
 
+# bench_online.random_scene's scene 1014 (the red team's trials, docs/reliability.md): its
+# first waypoint is 0.3 mm from cylinder o0. test_safety_margin's margin reduction and
+# bench_slow_cases' slow plan from rest.
+RED_TEAM_SCENE_1014 = {
+    'waypoints': {'cartesian': [[0.11839075986011716, 0.3774166042698369, 0.2140514142590238],
+                                [-0.39483851562617334, 0.15795850533383787, 0.5037245753935831]],
+                  'tool_angles': [-np.pi / 2, 0.0]},
+    'obstacles': [
+        {'id': 'o0', 'type': 'cylinder', 'radius': 0.052147781436000226,
+         'height': 0.13036945359000057,
+         'position': [0.07991675311077462, 0.41836469821733313, 0.49751543559632416]},
+        {'id': 'o1', 'type': 'cube', 'edge': 0.08352580073988844,
+         'position': [0.04854827172767229, 0.40096150976733685, 0.48068032981272446]},
+        {'id': 'o2', 'type': 'sphere', 'radius': 0.04602491070030477,
+         'position': [-0.041982551862347006, 0.40791288689260097, 0.33798850376611356]}]}
+
 
 def random_configurations(robot, rng: np.random.Generator, n: int, margin: float = 0.0):
     """

@@ -504,7 +504,8 @@ def test_the_request_obstacles_keep_room_for_the_tracking_error(loop, robot):
     request = {'request_id': 'tracking-room', 'obstacles': GRAZED['obstacles'],
                'waypoints': dict(GRAZED['waypoints'],
                                  cartesian=GRAZED['waypoints']['cartesian'][1:])}
-    assert loop.planner.param('safety_margin') == 0.01
+    margin = float(loop.planner.param('safety_margin'))    # the node's default
+    assert margin > 0
     loop.obstacle_pub.publish(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
     assert wait_for(lambda: not loop.planner.obstacles, 10)
     place_robot(loop, start_q)
@@ -514,7 +515,7 @@ def test_the_request_obstacles_keep_room_for_the_tracking_error(loop, robot):
                                 for r in loop.reports[n_rep:]), 60)
     report = next(r for r in loop.reports[n_rep:] if r.get('request_id') == 'tracking-room')
     assert report['status'] == 'OK', report['message']
-    assert report['start']['transfer'] and report['safety_margins_m'] == [0.01] * 3
+    assert report['start']['transfer'] and report['safety_margins_m'] == [margin] * 3
     wait_until_run(loop, report['start_time_ns'])
     now_ns = loop.robot_node.sim_now_ns()
     assert wait_for(lambda: time_to_ns(loop.states[-1].header.stamp) >= now_ns, 10)
@@ -523,4 +524,4 @@ def test_the_request_obstacles_keep_room_for_the_tracking_error(loop, robot):
     gaps = [float(CollisionModel(robot, [obstacle_from_dict(o)]).clearance(measured).min())
             for o in request['obstacles']]
     RESULTS['tracking room: measured clearance per obstacle [m]'] = np.round(gaps, 4).tolist()
-    assert min(gaps) >= 0.005, gaps
+    assert min(gaps) >= 0.5 * margin, gaps

@@ -319,7 +319,8 @@ def test_a_start_just_past_a_joint_limit_starts_on_it(robot):
     # Unclamped, as it came before (the test can fail): plan() refuses it.
     refused = plan(out, robot, start_state={'q': rest, 'derivatives': np.zeros((3, 5))})
     assert refused.status is Status.START_STATE_INVALID, refused.message
-    assert 'rpc_joint3 at 0.3020' in refused.message and refused.timing['total_s'] < 0.5
+    assert 'rpc_joint3 at 0.3020' in refused.message
+    assert refused.path is None                      # refused before the path stage
     far = rest.copy()
     far[2] = upper[2] + 0.02
     out, start, info = rp.start_from(robot, request, far, 0.01)
@@ -334,8 +335,9 @@ def test_a_start_with_its_wrist_off_the_tool_angles_at_the_edge_of_the_reach(rob
     Red team (trial re-run, random_1003): the robot rested at the edge of its reach with
     theta4 0.05 rad off the tool-down angle (its tracking error); with the tool down its own
     tool point needs d3 = 0.3019 m (limit 0.3), so every Cartesian leg from it was blocked and
-    three trials failed PLANNING_FAILED after 30 s of OMPL. The path stage now starts at the
-    arm joints' point with the request's wrist; the trajectory starts at the measured state.
+    four trials (two rest states) failed PLANNING_FAILED after 30 s of OMPL. The path stage
+    now starts at the arm joints' point with the request's wrist; the trajectory starts at
+    the measured state.
     """
     request = {
         'waypoints': {'cartesian': [[-0.1162612146934614, 0.2041987208387408, 0.4826102621763626],

@@ -17,7 +17,7 @@ from rpc_planning.core.planning import replan as rp
 from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.waypoints import resolve_waypoints
-from rpc_planning.testing import published_clearance
+from rpc_planning.testing import published_clearance, RED_TEAM_SCENE_1014
 
 TOOL_DOWN = [-math.pi / 2, 0.0]
 # bench_online.random_scene's scene 1022 with the red team's start (the node prepends it, a
@@ -37,18 +37,7 @@ GRAZED = {
          'height': 0.1253974362633309,
          'position': [0.29829516842315335, 0.29783459544312707, 0.3018679867946576]}]}
 # Scene 1014: its first waypoint is 0.3 mm from cylinder o0.
-NEXT_TO_WAYPOINT = {
-    'waypoints': {'cartesian': [[0.11839075986011716, 0.3774166042698369, 0.2140514142590238],
-                                [-0.39483851562617334, 0.15795850533383787, 0.5037245753935831]],
-                  'tool_angles': TOOL_DOWN},
-    'obstacles': [
-        {'id': 'o0', 'type': 'cylinder', 'radius': 0.052147781436000226,
-         'height': 0.13036945359000057,
-         'position': [0.07991675311077462, 0.41836469821733313, 0.49751543559632416]},
-        {'id': 'o1', 'type': 'cube', 'edge': 0.08352580073988844,
-         'position': [0.04854827172767229, 0.40096150976733685, 0.48068032981272446]},
-        {'id': 'o2', 'type': 'sphere', 'radius': 0.04602491070030477,
-         'position': [-0.041982551862347006, 0.40791288689260097, 0.33798850376611356]}]}
+NEXT_TO_WAYPOINT = RED_TEAM_SCENE_1014
 
 
 def with_margin(request, margin):

@@ -323,9 +323,10 @@ def _with_tool_angles(q, tool_angles):
     The path stage steps the tool point with the request's tool angles. A measured start
     holds its wrist off them by the tracking error (0.05 rad on theta4): its own tool point
     then needs d3 beyond its limit with the tool down at the edge of the reach, and every
-    leg from it was blocked (red team: three trials failed PLANNING_FAILED after 30 s of OMPL
-    at d3 = 0.3019 m). The arm joints' point with the request's wrist is reachable by
-    construction; the trajectory itself still starts at ``q``.
+    leg from it was blocked (red team's trial re-run: four trials, from two rest states,
+    failed PLANNING_FAILED after 30 s of OMPL; the one reproduced needs d3 = 0.3019 m).
+    The arm joints' point with the request's wrist is reachable by construction; the
+    trajectory itself still starts at ``q``.
     """
     from rpc_planning.core.model.kinematics import TOOL_DOWN
     out = np.array(q, dtype=float)

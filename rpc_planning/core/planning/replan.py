@@ -299,19 +299,34 @@ def replan_margin(robot, new_obstacles, configurations, wanted):
     3.6 mm from a new sphere inside it grown by 1 cm (red team: the robot parked although a
     route existed). The margin is halved until the grown set passes (FCL), at most 8 times.
     """
-    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
     if not new_obstacles or wanted <= 0:
         return 0.0
+    return _fitting_margin(robot, new_obstacles, configurations, wanted)
+
+
+def _fitting_margin(robot, entries, configurations, wanted, reach=None):
+    """
+    Return the largest of ``wanted`` and its halvings (at most 8) ``entries`` may grow by.
+
+    Grown by it, the obstacles (request dicts) keep every configuration (k, 5)
+    :data:`MARGIN_FLOOR` clear (FCL) and leave the base axis; 0.0 when none does. It starts at
+    the configurations' clearance to the plain obstacles less MARGIN_FLOOR when that is
+    smaller. With ``reach`` (:data:`GROWTH_REACH` of a single obstacle) a margin whose bound
+    ``plain - reach * margin`` already keeps MARGIN_FLOOR skips the FCL check.
+    """
+    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
     configurations = np.atleast_2d(np.asarray(configurations, float))
-    plain = CollisionModel(robot, [obstacle_from_dict(o, i)
-                                   for i, o in enumerate(new_obstacles)])
-    margin = min(float(wanted), float(plain.clearance(configurations).min()) - MARGIN_FLOOR)
+    plain = float(CollisionModel(robot, [obstacle_from_dict(o, i) for i, o in
+                                         enumerate(entries)]).clearance(configurations).min())
+    margin = min(float(wanted), plain - MARGIN_FLOOR)
     for _ in range(8):
         if margin <= 0.0:
             return 0.0
-        bigger = [obstacle_from_dict(grown(o, margin), i) for i, o in enumerate(new_obstacles)]
-        if all(o.leaves_base_axis for o in bigger) and float(
-                CollisionModel(robot, bigger).clearance(configurations).min()) >= MARGIN_FLOOR:
+        bigger = [obstacle_from_dict(grown(o, margin), i) for i, o in enumerate(entries)]
+        if all(o.leaves_base_axis for o in bigger) and (
+                (reach is not None and plain - reach * margin >= MARGIN_FLOOR) or float(
+                    CollisionModel(robot, bigger).clearance(configurations).min())
+                >= MARGIN_FLOOR):
             return margin
         margin *= 0.5
     return 0.0
@@ -340,33 +355,12 @@ def obstacle_margins(robot, obstacles, configurations, wanted):
     list of float, one per obstacle (request order)
 
     """
-    from rpc_planning.core.planning.obstacles import CollisionModel, obstacle_from_dict
-    if not obstacles or wanted <= 0:
+    if wanted <= 0:
         return [0.0] * len(obstacles)
-    configurations = np.atleast_2d(np.asarray(configurations, float))
-    margins = []
-    for index, entry in enumerate(obstacles):
-        plain = float(CollisionModel(robot, [obstacle_from_dict(entry, index)])
-                      .clearance(configurations).min())
-        margin = min(float(wanted), plain - MARGIN_FLOOR)
-        reach = GROWTH_REACH.get(entry.get('type'), math.sqrt(3.0))
-        for _ in range(8):
-            if margin <= 0.0:
-                margin = 0.0
-                break
-            bigger = obstacle_from_dict(grown(entry, margin), index)
-            # Clear by construction when even the farthest-moving surface point stays
-            # MARGIN_FLOOR away; otherwise FCL decides.
-            if bigger.leaves_base_axis and (
-                    plain - reach * margin >= MARGIN_FLOOR or float(
-                        CollisionModel(robot, [bigger]).clearance(configurations).min())
-                    >= MARGIN_FLOOR):
-                break
-            margin *= 0.5
-        else:
-            margin = 0.0
-        margins.append(margin)
-    return margins
+    # Each one alone, so its FCL check is skipped where the growth bound already clears.
+    return [_fitting_margin(robot, [entry], configurations, wanted,
+                            reach=GROWTH_REACH.get(entry.get('type'), math.sqrt(3.0)))
+            for entry in obstacles]
 
 
 def remaining_waypoints(robot, trajectory, waypoints, t_from, period=0.01):
