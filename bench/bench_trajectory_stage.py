@@ -83,6 +83,49 @@ def toppra_time(robot, q_way):
     return (None if traj is None else float(traj.duration)), elapsed
 
 
+def obstacles_on_a_segment(rng):
+    """
+    Draw a tool segment in the working area and 1-3 obstacles on it.
+
+    Start and goal at radius 0.25-0.45 m, azimuth 30-150 degrees, height 0.2-0.5 m, at least
+    0.15 m apart (drawn again until they are); each obstacle a sphere, cylinder or cube of
+    4-10 cm centred within 3 cm of the segment's middle half.
+
+    Returns
+    -------
+    a, b : ndarray, shape (3,)
+    obstacles : list of dict
+        The request's obstacle entries.
+    draws : int
+        Start-goal pairs drawn.
+
+    """
+    draws = 0
+    while True:
+        draws += 1
+        phi = rng.uniform(np.pi / 6, 5 * np.pi / 6, 2)
+        rad = rng.uniform(0.25, 0.45, 2)
+        z = rng.uniform(0.2, 0.5, 2)
+        a = np.array([rad[0] * np.cos(phi[0]), rad[0] * np.sin(phi[0]), z[0]])
+        b = np.array([rad[1] * np.cos(phi[1]), rad[1] * np.sin(phi[1]), z[1]])
+        if np.linalg.norm(b - a) >= 0.15:
+            break
+    obstacles = []
+    for k in range(int(rng.integers(1, 4))):
+        centre = a + rng.uniform(0.25, 0.75) * (b - a) + rng.uniform(-0.03, 0.03, 3)
+        kind = rng.choice(['sphere', 'cylinder', 'cube'])
+        size = float(rng.uniform(0.04, 0.10))
+        entry = {'id': f'o{k}', 'type': str(kind), 'position': centre.tolist()}
+        if kind == 'sphere':
+            entry['radius'] = size / 2
+        elif kind == 'cylinder':
+            entry.update(radius=size / 2, height=size)
+        else:
+            entry['edge'] = size
+        obstacles.append(entry)
+    return a, b, obstacles, draws
+
+
 def random_scenes(robot, n, seed, cache):
     """N random multi-obstacle Cartesian scenes whose path stage succeeds (cached)."""
     if cache and os.path.exists(cache):
@@ -94,27 +137,8 @@ def random_scenes(robot, n, seed, cache):
     scenes, tried = [], 0
     angles = [-np.pi / 2, 0.0]
     while len(scenes) < n:
-        tried += 1
-        phi = rng.uniform(np.pi / 6, 5 * np.pi / 6, 2)
-        rad = rng.uniform(0.25, 0.45, 2)
-        z = rng.uniform(0.2, 0.5, 2)
-        a = np.array([rad[0] * np.cos(phi[0]), rad[0] * np.sin(phi[0]), z[0]])
-        b = np.array([rad[1] * np.cos(phi[1]), rad[1] * np.sin(phi[1]), z[1]])
-        if np.linalg.norm(b - a) < 0.15:
-            continue
-        obstacles = []
-        for k in range(int(rng.integers(1, 4))):
-            centre = a + rng.uniform(0.25, 0.75) * (b - a) + rng.uniform(-0.03, 0.03, 3)
-            kind = rng.choice(['sphere', 'cylinder', 'cube'])
-            size = float(rng.uniform(0.04, 0.10))
-            entry = {'id': f'o{k}', 'type': str(kind), 'position': centre.tolist()}
-            if kind == 'sphere':
-                entry['radius'] = size / 2
-            elif kind == 'cylinder':
-                entry.update(radius=size / 2, height=size)
-            else:
-                entry['edge'] = size
-            obstacles.append(entry)
+        a, b, obstacles, draws = obstacles_on_a_segment(rng)
+        tried += draws
         request = {'request_id': f'random{len(scenes)}',
                        'waypoints': {'cartesian': [a.tolist(), b.tolist()], 'tool_angles': angles},
                        'obstacles': obstacles, 'options': {'path_only': True, 'seed': 0}}

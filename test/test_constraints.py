@@ -333,6 +333,52 @@ def test_collision_repaired_by_backoff(robot):
     assert geometry.clearance(ev.splines(outcome.h[None]).evaluate(t, 0)[0, 0]).min() > 0
 
 
+def test_re_optimisations_that_deepen_the_contact_end_the_repairs(robot):
+    """
+    Stop backing off after two re-optimisations in a row that leave the contact no shallower.
+
+    From 2.7 mm into the true geometry, re-optimisations that return SKEWED (d3 overshoots
+    to -5 mm: 19 mm in) must end the repairs after the second (repair.STALLED_ROUNDS) with
+    the first, least violating trajectory, and say why (the pipeline then adds via points).
+    """
+    ev = TrajectoryEvaluator(robot, T5, collision_checks=[_Region()], limits=_only(robot))
+    h = np.array([0.9, 0.9, 0.4, 1.0, 0.9, 0.9])
+    geometry = _TrueGeometry()
+    calls = []
+
+    def deeper(h_now):
+        calls.append(h_now.copy())
+        return SKEWED
+
+    outcome = check_and_repair(ev, h, 0.01, collision=geometry, reoptimise=deeper)
+    assert len(calls) == 2
+    assert not outcome.ok
+    np.testing.assert_array_equal(outcome.h, h)
+    assert outcome.verification.violations['collision'] == pytest.approx(0.0027, abs=3e-4)
+    assert 'repairs stopped' in outcome.message and 'collision' in outcome.message
+    skewed = verify(ev, ev.splines(SKEWED[None]), 0.01, collision=geometry)
+    assert skewed.violations['collision'] > 0.015          # the ones it stopped at are deeper
+
+
+def test_one_re_optimisation_that_deepens_the_contact_does_not_end_the_repairs(robot):
+    """After one deeper round the next re-optimisation still runs, and its fix is kept."""
+    from rpc_planning.core.planning.pipeline import _reoptimiser
+    ev = TrajectoryEvaluator(robot, T5, collision_checks=[_Region()], limits=_only(robot))
+    h = np.array([0.9, 0.9, 0.4, 1.0, 0.9, 0.9])
+    geometry = _TrueGeometry()
+    local = _reoptimiser(_problem(ev), 0)
+    calls = []
+
+    def deeper_once(h_now):
+        calls.append(h_now.copy())
+        return SKEWED if len(calls) == 1 else local(h_now)
+
+    outcome = check_and_repair(ev, h, 0.01, collision=geometry, reoptimise=deeper_once)
+    assert len(calls) >= 2
+    assert outcome.ok, outcome.message
+    assert outcome.verification.min_clearance > 0
+
+
 class _FlagsAWaypoint:
     """A joint-space range that flags T5's waypoint 3 (d3 = 17.2 mm < 20 mm)."""
 

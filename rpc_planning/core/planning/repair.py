@@ -12,7 +12,8 @@ while a family is violated:
   help): raise the family's optimiser back-off (joint limits by twice the violation;
   collision by 0.05 of the normalised joint-space penetration, a few mm at the thesis'
   obstacle sizes, per round; Eq. 5.55 has no slack and keeps 0) and re-optimise the
-  intervals from the current ones (``reoptimise``).
+  intervals from the current ones (``reoptimise``), until two in a row do not reduce the
+  geometric violation (:data:`STALLED`).
 
 It ends OK when the check passes, or with the findings (family, joint, time, amount) when the
 rounds are used up or no re-optimised feasible point exists.
@@ -25,6 +26,17 @@ from rpc_planning.core.planning.verify import TOLERANCE, verify
 
 MAX_ROUNDS = 8
 COLLISION_BACKOFF_STEP = 0.05
+#: STALLED_ROUNDS re-optimisations in a row whose checks each leave more than STALLED times
+#: the geometric violation (collision in m, the joint range, Eq. 5.55) of the check before
+#: end the repairs, with the least violating check seen: the back-off is not what this
+#: contact needs, via points are (pipeline._plan). A re-optimisation under a raised
+#: back-off starts infeasible and searches again (cold starts, PSO), so it may land
+#: anywhere: the slow plan of bench_slow_cases.py went 3.9 mm in, then 8.2, 8.4, 10.4, 10.1,
+#: 10.1, 9.9, 9.9 over seven re-optimisations of 1.5-1.9 s each (12 s of a 22 s plan);
+#: bench_repairs.py: 3 of 10 re-optimisations reduced the penetration. One bad round is
+#: not enough to stop: test_safety_margin's scene went 3.3 mm, 5.5, 3.7, 1.9, then clear.
+STALLED = 0.75
+STALLED_ROUNDS = 2
 
 
 @dataclasses.dataclass
@@ -111,6 +123,9 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
     repairs = []
     names = list(evaluator.robot.joint_names)
     by_name = {c.name: c for c in evaluator.constraints}
+    # The geometric violation before the last re-optimisation, the re-optimisations in a row
+    # that did not cut it by a quarter (STALLED), and the least seen with its check.
+    before_reoptimising, stalls, least = None, 0, None
     for _ in range(max_rounds):
         ver = check(evaluator, h, sample_period, collision)
         spline = ver.samples.spline
@@ -118,6 +133,19 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
             return CheckOutcome(h, spline, ver, repairs, True, 'trajectory planned')
         bad = [by_name[k] for k, v in ver.violations.items() if v > TOLERANCE]
         geometric = [c for c in bad if c.scale_order is None]
+        geometric_violation = sum(ver.violations[c.name] for c in geometric)
+        if geometric and (least is None or geometric_violation < least[0]):
+            least = (geometric_violation, h, spline, ver)
+        if geometric and before_reoptimising is not None:
+            stalls = stalls + 1 if geometric_violation > STALLED * before_reoptimising else 0
+        if stalls >= STALLED_ROUNDS:
+            _, h, spline, ver = least
+            return CheckOutcome(h, spline, ver, repairs, False,
+                                f'the repairs stopped: {STALLED_ROUNDS} re-optimisations in a '
+                                f'row did not reduce the geometric violation (the last left '
+                                f'{geometric_violation:.3g}, {before_reoptimising:.3g} before '
+                                f'it); the least: '
+                                f'{describe(ver, names)}')
         if not geometric:
             scale = 1.0
             for c in bad:
@@ -146,6 +174,7 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
                     2.0 * ver.violations[c.name] + 1e-6
         repairs.append('re-optimised with back-off on ' + ', '.join(
             f'{c.name} ({c.backoff:.3g})' for c in bad))
+        before_reoptimising = geometric_violation
         h_new = reoptimise(h)
         if h_new is None:
             message = describe(ver, names)
