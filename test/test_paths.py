@@ -285,6 +285,33 @@ def test_fallback_smoothing_keeps_every_segment_valid(robot):
         assert dense_check(robot, obstacles, result.path['points']) >= 0
 
 
+def test_ompl_simplified_path_keeps_only_the_vertices_its_segments_need(robot):
+    """
+    Scene repair_013 of bench_repairs.py at the node's 1 cm margin: a cube on the segment.
+
+    The OMPL fallback plans it; OMPL's partial shortcut turned the 3-point smoothed path into
+    13 points (0.528 -> 0.477 m), 12 intervals with no feasible start for the trajectory stage
+    (0.9 s of PSO). ``ompl_simplify`` shortcuts its result again: 4 points, the plan OK and
+    clear of the cube by the margin.
+    """
+    entries = [{'id': 'o0', 'type': 'cube', 'edge': 0.07397640074166267,
+                'position': [-0.14839843921115178, 0.18826178987776737, 0.3523119075540095]}]
+    start = [-0.23513545087577914, 0.14726326841615428, 0.3208719086874615]
+    goal = [0.133016441914139, 0.3591489652332996, 0.355132059792029]
+    result = plan({'waypoints': {'cartesian': [start, goal], 'tool_angles': [-np.pi / 2, 0.0]},
+                   'obstacles': entries, 'options': {'seed': 0, 'safety_margin': 0.01}}, robot)
+    assert result.ok, result.message
+    assert result.path['method'] == 'ompl:RRTConnect'
+    points = np.asarray(result.path['points'])
+    assert 3 <= len(points) <= 5
+    raw = np.asarray(result.path['stepping_points'][0])
+    length = np.linalg.norm(np.diff(points, axis=0), axis=1).sum()
+    assert length <= np.linalg.norm(np.diff(raw, axis=0), axis=1).sum() + 1e-9
+    clearance = dense_check(robot, [obstacle_from_dict(e) for e in entries], points,
+                            tool_angles=[-np.pi / 2, 0.0])
+    assert clearance >= 0.01 - 1e-6, clearance
+
+
 def test_thesis_scenes_keep_the_thesis_stepping(robot):
     """
     In a full plan, stepping scenes keep their raw thesis points (before the detour search).

@@ -180,6 +180,12 @@ def test_replan_on_obstacle_change(harness, robot):
     # for this plan's (an earlier test's OK report was once taken for it under load).
     assert wait_for(lambda: any(r['status'] == 'OK' for r in harness.reports[n_before:]), 30)
     first = [r for r in harness.reports[n_before:] if r['status'] == 'OK'][-1]
+    # The plan starts rest_start_delay (0.3 s) ahead; until then the robot runs the
+    # trajectories sent before it, and the node stops the first one the new obstacle blocks
+    # (ReplanningMixin._react). Under load the previous test's T5 was still running, and its
+    # stop came 0.26 s before this plan's start: wait until this plan is the one running.
+    node = harness.nodes[0]
+    assert wait_for(lambda: node.get_clock().now().nanoseconds > first['start_time_ns'], 10)
     count, n_reports = len(harness.trajectories), len(harness.reports)
     # In the arm's way on the old trajectory (clearance -0.034 m at 0.95 s), not the goal.
     new_obstacle = {'type': 'sphere', 'radius': 0.02, 'position': [0.085, 0.259, 0.433]}

@@ -8,9 +8,10 @@ validity rule (``validity.ValidityChecker``) as state and motion validator
 same way in the 5-D joint space (:func:`plan_joint_leg`).
 
 Every path is smoothed by a greedy shortcut (:func:`shortcut`: keep the farthest valid
-vertex), and an OMPL path additionally by OMPL's path simplifier (:func:`ompl_simplify`),
-re-checked under the validity rule. :class:`LegResult` is one leg's path, as both the
-Cartesian legs of ``path_search`` and the joint-space legs here return it.
+vertex), and an OMPL path additionally by OMPL's path simplifier, re-checked under the
+validity rule and shortcut once more (:func:`ompl_simplify`). :class:`LegResult` is one
+leg's path, as both the Cartesian legs of ``path_search`` and the joint-space legs here
+return it.
 """
 import dataclasses
 import time
@@ -245,8 +246,20 @@ def ompl_path(checker, start, goal, budget=FALLBACK_BUDGET_S, seed=0, joint=Fals
 
 
 def ompl_simplify(checker, points, budget=None, joint=False):
-    """Run OMPL's PathSimplifier on a valid path (n, d) (see ``_OmplSpace.simplify``)."""
-    return _OmplSpace(checker, joint).simplify(points, budget)
+    """
+    Run OMPL's PathSimplifier on a valid path (n, d), then :func:`shortcut` again.
+
+    See ``_OmplSpace.simplify`` for the simplifier and its re-check.
+
+    The partial shortcut shortens a path by adding vertices: a 3-point path around an
+    obstacle grown by a 0.01 m margin came back with 13 (0.528 -> 0.477 m, bench_repairs.py).
+    Every vertex is a time interval of the trajectory stage, and 12 intervals had no feasible
+    start there (Eq. 5.55's velocity floor on each), so the plan fell back to a 300-iteration
+    PSO (~0.9 s). The greedy shortcut drops the vertices the straight segments do not need
+    (3-4 points on that scene), and it only shortens the path.
+    """
+    space = _OmplSpace(checker, joint)
+    return shortcut(space.simplify(points, budget), space.motion_ok)
 
 
 def plan_joint_leg(checker, q_start, q_goal, seed=0, fallback_budget=FALLBACK_BUDGET_S):
