@@ -50,7 +50,7 @@ def _fine(robot, q_a, q_b):
         n = 2 * n
 
 
-def dense_check(robot, obstacles, points=None, joint=None, tool_angles=None):
+def dense_check(robot, obstacles, points=None, joint=None, tool_angles=None, box=WORKSPACE_BOX):
     """Smallest exact clearance (m) of a path; -inf if a sample leaves the box or limits."""
     model = CollisionModel(robot, obstacles)
     if joint is None:
@@ -63,7 +63,7 @@ def dense_check(robot, obstacles, points=None, joint=None, tool_angles=None):
             a, b = points[i], points[i + 1]
             line = a + np.linspace(0, 1, int(np.ceil(np.linalg.norm(b - a) / SPACING)) + 1
                                    )[:, None] * (b - a)
-            if not np.all((line >= WORKSPACE_BOX[0] - 1e-9) & (line <= WORKSPACE_BOX[1] + 1e-9)):
+            if not np.all((line >= box[0] - 1e-9) & (line <= box[1] + 1e-9)):
                 return -np.inf
             samples.append(robot.inverse_kinematics(line, tool_angles=tool_angles, check=False))
         samples.append(_fine(robot, joint[i], joint[i + 1]))
@@ -310,6 +310,53 @@ def test_ompl_simplified_path_keeps_only_the_vertices_its_segments_need(robot):
     clearance = dense_check(robot, [obstacle_from_dict(e) for e in entries], points,
                             tool_angles=[-np.pi / 2, 0.0])
     assert clearance >= 0.01 - 1e-6, clearance
+
+
+#: Scene repair_099 of bench_repairs.py: the start 3 mm below the workspace box (z 0.2100 <
+#: 0.213), a cube and a cylinder in the way.
+START_BELOW_THE_BOX = {
+    'obstacles': [{'id': 'o0', 'type': 'cylinder', 'radius': 0.023300484355412102,
+                   'height': 0.046600968710824205,
+                   'position': [-0.014295747601408445, 0.3725923008320604, 0.3823421767243028]},
+                  {'id': 'o1', 'type': 'cube', 'edge': 0.05423801882462675,
+                   'position': [0.043835145575032944, 0.37862209765975074, 0.2982969436085937]}],
+    'waypoints': {'cartesian': [[0.11230057979918079, 0.40241656419043703, 0.21001331392120123],
+                                [-0.05744029098568089, 0.4001234370495367, 0.4755067235820848]],
+                  'tool_angles': [-np.pi / 2, 0.0]}}
+
+
+def test_a_start_outside_the_workspace_box_is_planned_from(robot):
+    """
+    The robot is where it is: a start 3 mm below the box plans (it was PLANNING_FAILED).
+
+    Every state of the path stage was invalid at the start (outside the box), so stepping was
+    "blocked" there and OMPL refused its start state at once. The checker's box grows to
+    contain the start (``ValidityChecker.contain_start``, MoveIt's FixWorkspaceBounds); the
+    path's other points lie in that box, the trajectory clears the grown obstacles.
+    """
+    start = np.asarray(START_BELOW_THE_BOX['waypoints']['cartesian'][0])
+    assert start[2] < WORKSPACE_BOX[0, 2]
+    request = dict(START_BELOW_THE_BOX, options={'seed': 0, 'safety_margin': 0.01})
+    result = plan(request, robot)
+    assert result.ok, result.message
+    points = np.asarray(result.path['points'])
+    np.testing.assert_allclose(points[0], start, atol=1e-12)
+    grown = np.array([np.minimum(WORKSPACE_BOX[0], start), WORKSPACE_BOX[1]])
+    assert np.all((points >= grown[0] - 1e-9) & (points <= grown[1] + 1e-9))
+    clearance = dense_check(robot, [obstacle_from_dict(e) for e in request['obstacles']],
+                            points, tool_angles=[-np.pi / 2, 0.0], box=grown)
+    assert clearance >= 0.01 - 1e-6, clearance
+    # Only the axis the start leaves the box on grows, to the start's coordinate.
+    checker = ValidityChecker(robot, [])
+    assert checker.contain_start(start)
+    np.testing.assert_array_equal(checker.box, grown)
+    assert not checker.contain_start(WORKSPACE_BOX.mean(axis=0))
+    # A goal there is still outside the thesis box: INVALID_GOAL, as before.
+    reverse = dict(request, waypoints=dict(request['waypoints'], cartesian=[
+        request['waypoints']['cartesian'][1], start.tolist()]))
+    refused = plan(reverse, robot)
+    assert refused.status.name == 'INVALID_GOAL', refused.message
+    assert 'outside the workspace box' in refused.message
 
 
 def test_thesis_scenes_keep_the_thesis_stepping(robot):

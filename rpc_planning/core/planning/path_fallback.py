@@ -19,7 +19,6 @@ import time
 import numpy as np
 
 from rpc_planning.core.errors import Status
-from rpc_planning.core.planning.validity import WORKSPACE_BOX
 
 FALLBACK_BUDGET_S = 1.0
 FALLBACK_PLANNER = 'RRTConnect'
@@ -109,7 +108,7 @@ class _OmplSpace:
     """
     OMPL space information with ``checker`` as the state and the motion validator.
 
-    Over the workspace box (tool-tip points) or the joint limits (configurations).
+    Over the checker's box (tool-tip points) or the joint limits (configurations).
     """
 
     def __init__(self, checker, joint=False, motion='checker'):
@@ -121,7 +120,7 @@ class _OmplSpace:
             state_ok = lambda x: bool(checker.configs_valid(x)[0])  # noqa: E731
             self.motion_ok = checker.joint_segment_valid
         else:
-            low, high = WORKSPACE_BOX
+            low, high = checker.box   # the workspace box, grown to contain the start
             state_ok = lambda x: bool(checker.points_valid(x)[0])  # noqa: E731
             self.motion_ok = checker.segment_valid
         self.dim = dim = len(low)

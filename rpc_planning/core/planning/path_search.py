@@ -264,7 +264,8 @@ def plan_cartesian_leg(robot, checker, start, goal, obstacles, radius=0.10, d_re
         method = f'ompl:{FALLBACK_PLANNER}'
         if raw is None:
             return LegResult(Status.PLANNING_FAILED, f'{why}, and OMPL {FALLBACK_PLANNER} '
-                             f'found no path within {fallback_budget} s: the goal is probably '
+                             f'found no path ({timing["fallback_s"]:.2f} s of its '
+                             f'{fallback_budget} s): the goal is probably '
                              'enclosed by obstacles or the workspace limits; move it',
                              timing=timing, steps=steps, evaluations=evaluations,
                              backtracks=backtracks)

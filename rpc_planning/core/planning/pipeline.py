@@ -268,6 +268,10 @@ def _plan(context, request):
         if not options.path_only:
             checker.use_joint_ranges(robot, obstacles)   # what the trajectory stage constrains
         cartesian = request['waypoints'].get('cartesian')
+        if cartesian is not None:
+            # The robot is where it is: a start outside the workspace box is planned from
+            # (ValidityChecker.contain_start); goals outside it stay INVALID_GOAL.
+            checker.contain_start(cartesian[0])
         refusal = check_waypoints(checker, q_way, None if cartesian is None
                                   else np.asarray(cartesian, dtype=float))
         if refusal is not None:

@@ -1,7 +1,8 @@
 """
 Geometric validity, the one truth for start, goal and path (issue 12).
 
-A tool-tip point is valid when it lies inside the workspace box (Eq. 5.3-5.5), its inverse
+A tool-tip point is valid when it lies inside the workspace box (Eq. 5.3-5.5; grown to
+contain the start, :meth:`ValidityChecker.contain_start`), its inverse
 kinematics (fixed tool angles, tool pointing down by default) is within the joint limits
 (Table 4.2) and the FCL clearance of the link geometry (``obstacles.LINK_GEOMETRY``) to every
 obstacle is >= ``margin``. A configuration (joint-space request) is valid when it is within the
@@ -98,6 +99,12 @@ class ValidityChecker:
     resolution : float
         Largest spacing of the samples along a segment (m).
 
+    Attributes
+    ----------
+    box : ndarray, shape (2, 3)
+        Lower and upper corner of the valid tool-tip region (m): the workspace box, grown by
+        :meth:`contain_start` to contain a start outside it.
+
     """
 
     def __init__(self, robot, obstacles, collision=None, tool_angles=None, margin=0.0,
@@ -129,6 +136,24 @@ class ValidityChecker:
                                     *self._angles])
         self.fcl_calls = 0
         self.joint_ranges = []
+        self.box = np.array(WORKSPACE_BOX, dtype=float)
+
+    def contain_start(self, point):
+        """
+        Grow :attr:`box` to contain the start tool-tip point (3,); True when it had to grow.
+
+        The robot is where it is: a measured or splice state a few millimetres outside the
+        box (tracking error at its edge) must be planned from, not refused. MoveIt's
+        FixWorkspaceBounds and FixStartStateBounds adapters do the same for its planners'
+        bounds. The box grows only along the axes the start leaves it on, to the start's
+        coordinate; goals and via points are still judged by the thesis box
+        (``waypoint_verdicts``), and the joint limits and the clearance hold everywhere.
+        """
+        point = np.asarray(point, dtype=float)
+        grown = np.array([np.minimum(self.box[0], point), np.maximum(self.box[1], point)])
+        changed = not np.array_equal(grown, self.box)
+        self.box = grown
+        return changed
 
     # --- configurations -----------------------------------------------------------------
 
@@ -164,7 +189,7 @@ class ValidityChecker:
         budget.check('the collision checks')
         return check_segments(
             np.ascontiguousarray(starts, dtype=float), np.ascontiguousarray(ends, dtype=float),
-            float(spacing or self.resolution), self._ik_params, WORKSPACE_BOX,
+            float(spacing or self.resolution), self._ik_params, self.box,
             self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
             self._revolute, self._frames, self.offsets, self._halves, self._radii,
             self._sections, self.centres, self.bounds, self.kinds, self.extents)
@@ -177,7 +202,7 @@ class ValidityChecker:
         """
         budget.check('the collision checks')
         return outermost_blocked(
-            np.ascontiguousarray(grid, dtype=float), self._ik_params, WORKSPACE_BOX,
+            np.ascontiguousarray(grid, dtype=float), self._ik_params, self.box,
             self.robot.joint_limits, LEVERS, self.margin, self._fixed_rot, self._fixed_pos,
             self._revolute, self._frames, self.offsets, self._halves, self._radii,
             self._sections, self.centres, self.bounds, self.kinds, self.extents)
@@ -394,7 +419,7 @@ class ValidityChecker:
 
     def inside_box(self, points):
         points = np.atleast_2d(points)
-        return np.all((points >= WORKSPACE_BOX[0] - 1e-9) & (points <= WORKSPACE_BOX[1] + 1e-9),
+        return np.all((points >= self.box[0] - 1e-9) & (points <= self.box[1] + 1e-9),
                       axis=-1)
 
     def ik(self, points):

@@ -40,7 +40,10 @@ def check_waypoints(checker, q_way, points=None):
             status = Status.START_IN_COLLISION if index == 0 else Status.GOAL_IN_COLLISION
             return status, (f'the {which} configuration penetrates obstacle {ident!r} with the '
                             f'{link} link by {depth:.4f} m; move the {which} or the obstacle')
-        if points is not None and index > 0 and not checker.inside_box(points[index])[0]:
+        # The thesis box, not the checker's: that one may have grown to contain the start.
+        if points is not None and index > 0 and not np.all(
+                (points[index] >= WORKSPACE_BOX[0] - 1e-9) &
+                (points[index] <= WORKSPACE_BOX[1] + 1e-9)):
             return Status.INVALID_GOAL, (
                 f'the {which} {np.round(points[index], 4).tolist()} lies outside the workspace '
                 f'box {WORKSPACE_BOX.tolist()} (Eq. 5.3-5.5); move it inside')
