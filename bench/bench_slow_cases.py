@@ -14,8 +14,9 @@ path length and the split (path, optimiser, final check with its repairs).
   fallback) and 4.5-8.5 s with no margin (the final check's 4-5 collision back-offs, each a
   full re-optimisation); at 79b29e3, whose path starts a few nanometres elsewhere
   (``pipeline._with_tool_angles``), 7.4-15.5 s at 1 cm and 1.7-18.0 s at 0 (idle machine):
-  a first round whose final check fails its repairs, then a via-point round. The timing
-  columns are the last round's.
+  a first round whose final check fails its repairs, then a via-point round. At 7d55acd
+  (OMPL paths shortcut again: 9-12 points) 1.3-15.9 s, against 2.4-24.4 s at cfe797f on the
+  same machine (docs/benchmarks.md). The timing columns are the last round's.
 
 Run: .venv/bin/python bench/bench_slow_cases.py
 """

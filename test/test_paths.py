@@ -20,6 +20,7 @@ from rpc_planning.core.planning.path_search import plan_waypoint_path
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.regions import make_region
 from rpc_planning.core.planning.validity import LEVERS, WORKSPACE_BOX, ValidityChecker
+from rpc_planning.core.planning.warm import reuse_path, warm_start_from
 
 SPACING = 0.005
 
@@ -351,6 +352,14 @@ def test_a_start_outside_the_workspace_box_is_planned_from(robot):
     assert checker.contain_start(start)
     np.testing.assert_array_equal(checker.box, grown)
     assert not checker.contain_start(WORKSPACE_BOX.mean(axis=0))
+    # A replan spliced on while the tool is still below the box reuses the path (the same
+    # grown box in warm.reuse_path; it planned anew before).
+    splice = 0.01
+    state = result.spline.evaluate(np.array([[splice]]), 0)[0, 0, 0]
+    assert robot.tool_position(state)[2] < WORKSPACE_BOX[0, 2]
+    collision = CollisionModel(robot, [obstacle_from_dict(e) for e in request['obstacles']])
+    assert reuse_path(robot, collision, warm_start_from(result, splice), state,
+                      points[-1]) is not None
     # A goal there is still outside the thesis box: INVALID_GOAL, as before.
     reverse = dict(request, waypoints=dict(request['waypoints'], cartesian=[
         request['waypoints']['cartesian'][1], start.tolist()]))

@@ -82,6 +82,17 @@ def _link_tables():
 _LINK_TABLES = _link_tables()
 
 
+def box_containing(point, box=WORKSPACE_BOX):
+    """
+    Return the smallest axis-aligned box (2, 3) containing ``box`` (2, 3) and point (3,) (m).
+
+    The path stage's valid region for a start outside the workspace box
+    (:meth:`ValidityChecker.contain_start`, ``warm.reuse_path``).
+    """
+    point = np.asarray(point, dtype=float)
+    return np.array([np.minimum(box[0], point), np.maximum(box[1], point)])
+
+
 class ValidityChecker:
     """
     Validity of points, configurations and segments against one obstacle set.
@@ -147,10 +158,12 @@ class ValidityChecker:
         FixWorkspaceBounds and FixStartStateBounds adapters do the same for its planners'
         bounds. The box grows only along the axes the start leaves it on, to the start's
         coordinate; goals and via points are still judged by the thesis box
-        (``waypoint_verdicts``), and the joint limits and the clearance hold everywhere.
+        (``waypoint_verdicts``), and the joint limits and the clearance hold everywhere. The
+        checker serves every leg of the request, so the slab between the box and the start is
+        valid for all of them; the trajectory stage does not constrain the box at all (only
+        the joint limits and the clearance), as before.
         """
-        point = np.asarray(point, dtype=float)
-        grown = np.array([np.minimum(self.box[0], point), np.maximum(self.box[1], point)])
+        grown = box_containing(point, self.box)
         changed = not np.array_equal(grown, self.box)
         self.box = grown
         return changed
