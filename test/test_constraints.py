@@ -379,6 +379,67 @@ def test_one_re_optimisation_that_deepens_the_contact_does_not_end_the_repairs(r
     assert outcome.verification.min_clearance > 0
 
 
+def _scripted_check(sequence, between=()):
+    """
+    Return a final check that gives the listed violations in turn (at the 0.01 s period).
+
+    ``between``: indices of the checks whose violations lie only between the published
+    points; at a smaller sample_period (the refusal's search) the check passes.
+    """
+    from types import SimpleNamespace
+    calls = []
+
+    def check(evaluator, h, period, collision):
+        if period < 0.01:
+            return SimpleNamespace(ok=True)
+        index = len(calls)
+        calls.append(index)
+        violations = dict(sequence[min(index, len(sequence) - 1)])
+        spline_violations = {} if index in between else violations
+        finding = SimpleNamespace(family='tool', time=0.5, describe=lambda names: 'd3 low')
+        return SimpleNamespace(
+            ok=False, samples=SimpleNamespace(spline=None), violations=violations,
+            spline_violations=spline_violations, findings=dict.fromkeys(violations, finding),
+            between_points_only=lambda: [k for k in violations
+                                         if spline_violations.get(k, 0.0) <= 1e-9])
+    return check, calls
+
+
+def test_repairs_judge_each_geometric_family_on_its_own(robot):
+    """
+    A re-optimisation that halves the collision while a joint range starts failing is progress.
+
+    The sum of the two (4 -> 6 mm-equivalent) grew, and the summed rule stopped after two
+    re-optimisations; family by family the collision was cut by half, so only the next two,
+    which cut nothing by a quarter, stop the repairs (repair.STALLED), with the least
+    violating check, the first.
+    """
+    ev = TrajectoryEvaluator(robot, T5, collision_checks=[_Region()], limits=_only(robot))
+    h = np.array([0.9, 0.9, 0.4, 1.0, 0.9, 0.9])
+    check, calls = _scripted_check([{'collision': 0.004},
+                                    {'collision': 0.002, 'joint_limits': 0.004},
+                                    {'collision': 0.0019, 'joint_limits': 0.0039},
+                                    {'collision': 0.0018, 'joint_limits': 0.0038}])
+    reoptimised = []
+    outcome = check_and_repair(ev, h, 0.01, reoptimise=lambda x: reoptimised.append(1) or x,
+                               check=check)
+    assert len(reoptimised) == 3 and len(calls) == 4
+    assert not outcome.ok and 'repairs stopped' in outcome.message
+    assert outcome.verification.violations == {'collision': 0.004}
+
+
+def test_a_stalled_check_that_fails_only_between_the_points_gets_the_sample_period_advice(
+        robot):
+    """The stall does not hide a check whose violation is only the controller's interpolation."""
+    ev = TrajectoryEvaluator(robot, T5, collision_checks=[_Region()], limits=_only(robot))
+    h = np.array([0.9, 0.9, 0.4, 1.0, 0.9, 0.9])
+    check, calls = _scripted_check([{'collision': 0.004}, {'collision': 0.005},
+                                    {'collision': 0.006}], between=(2,))
+    outcome = check_and_repair(ev, h, 0.01, reoptimise=lambda x: x, check=check)
+    assert len(calls) == 3
+    assert outcome.between_points and 'sample_period <= 0.005' in outcome.message
+
+
 class _FlagsAWaypoint:
     """A joint-space range that flags T5's waypoint 3 (d3 = 17.2 mm < 20 mm)."""
 

@@ -19,7 +19,8 @@ from rpc_planning.core.planning.path_detour import detour
 from rpc_planning.core.planning.path_search import plan_waypoint_path
 from rpc_planning.core.planning.pipeline import plan
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.validity import LEVERS, WORKSPACE_BOX, ValidityChecker
+from rpc_planning.core.planning.validity import LEVERS, WORKSPACE_BOX, ValidityChecker, \
+    in_box
 from rpc_planning.core.planning.warm import reuse_path, warm_start_from
 
 SPACING = 0.005
@@ -360,10 +361,12 @@ def test_a_start_outside_the_workspace_box_is_planned_from(robot):
     collision = CollisionModel(robot, [obstacle_from_dict(e) for e in request['obstacles']])
     assert reuse_path(robot, collision, warm_start_from(result, splice), state,
                       points[-1]) is not None
-    # A goal there is still outside the thesis box: INVALID_GOAL, as before.
-    reverse = dict(request, waypoints=dict(request['waypoints'], cartesian=[
-        request['waypoints']['cartesian'][1], start.tolist()]))
-    refused = plan(reverse, robot)
+    # A goal between the start and the box is inside the grown box, but still outside the
+    # thesis box: INVALID_GOAL, as before.
+    gap = [0.25, 0.35, 0.5 * (start[2] + WORKSPACE_BOX[0, 2])]
+    assert in_box(gap, grown)[0] and not in_box(gap)[0]
+    refused = plan(dict(request, waypoints=dict(request['waypoints'], cartesian=[
+        start.tolist(), gap])), robot)
     assert refused.status.name == 'INVALID_GOAL', refused.message
     assert 'outside the workspace box' in refused.message
 

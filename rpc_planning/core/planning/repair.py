@@ -12,8 +12,8 @@ while a family is violated:
   help): raise the family's optimiser back-off (joint limits by twice the violation;
   collision by 0.05 of the normalised joint-space penetration, a few mm at the thesis'
   obstacle sizes, per round; Eq. 5.55 has no slack and keeps 0) and re-optimise the
-  intervals from the current ones (``reoptimise``), until two in a row do not reduce the
-  geometric violation (:data:`STALLED`).
+  intervals from the current ones (``reoptimise``), until two in a row cut none of the
+  geometric violations by a quarter (:data:`STALLED`).
 
 It ends OK when the check passes, or with the findings (family, joint, time, amount) when the
 rounds are used up or no re-optimised feasible point exists.
@@ -27,8 +27,13 @@ from rpc_planning.core.planning.verify import TOLERANCE, verify
 MAX_ROUNDS = 8
 COLLISION_BACKOFF_STEP = 0.05
 #: STALLED_ROUNDS re-optimisations in a row whose checks each leave more than STALLED times
-#: the geometric violation (collision in m, the joint range, Eq. 5.55) of the check before
-#: end the repairs, with the least violating check seen: the back-off is not what this
+#: every geometric violation (collision, the joint range, Eq. 5.55; family by family, a
+#: family the check before did not have does not count as progress) of the check before
+#: end the repairs, with the least violating check seen (the sum of the geometric
+#: violations: m of penetration, fractions of a range or of v_min, of one order here; a
+#: check that only fails between the published points goes to that refusal instead, with
+#: its sample_period advice). When MAX_ROUNDS run out first, the last check is the answer.
+#: The back-off is not what this
 #: contact needs, via points are (pipeline._plan). A re-optimisation under a raised
 #: back-off starts infeasible and searches again (cold starts, PSO), so it may land
 #: anywhere: the slow plan of bench_slow_cases.py went 3.9 mm in, then 8.2, 8.4, 10.4, 10.1,
@@ -123,8 +128,9 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
     repairs = []
     names = list(evaluator.robot.joint_names)
     by_name = {c.name: c for c in evaluator.constraints}
-    # The geometric violation before the last re-optimisation, the re-optimisations in a row
-    # that did not cut it by a quarter (STALLED), and the least seen with its check.
+    # The geometric violations before the last re-optimisation ({family: amount}), the
+    # re-optimisations in a row that cut none of them by a quarter (STALLED), and the least
+    # violating check seen (the sum of its geometric violations, h, spline, check).
     before_reoptimising, stalls, least = None, 0, None
     for _ in range(max_rounds):
         ver = check(evaluator, h, sample_period, collision)
@@ -133,18 +139,23 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
             return CheckOutcome(h, spline, ver, repairs, True, 'trajectory planned')
         bad = [by_name[k] for k, v in ver.violations.items() if v > TOLERANCE]
         geometric = [c for c in bad if c.scale_order is None]
-        geometric_violation = sum(ver.violations[c.name] for c in geometric)
-        if geometric and (least is None or geometric_violation < least[0]):
-            least = (geometric_violation, h, spline, ver)
+        now = {c.name: ver.violations[c.name] for c in geometric}
+        if geometric and (least is None or sum(now.values()) < least[0]):
+            least = (sum(now.values()), h, spline, ver)
         if geometric and before_reoptimising is not None:
-            stalls = stalls + 1 if geometric_violation > STALLED * before_reoptimising else 0
-        if stalls >= STALLED_ROUNDS:
+            progressed = any(now.get(name, 0.0) < STALLED * amount
+                             for name, amount in before_reoptimising.items())
+            stalls = 0 if progressed else stalls + 1
+        between_only = bool(geometric) and all(c.name in ver.between_points_only()
+                                               for c in geometric)
+        if stalls >= STALLED_ROUNDS and not between_only:
+            last = ', '.join(f'{k} {v:.3g}' for k, v in now.items())
+            earlier = ', '.join(f'{k} {v:.3g}' for k, v in before_reoptimising.items())
             _, h, spline, ver = least
             return CheckOutcome(h, spline, ver, repairs, False,
                                 f'the repairs stopped: {STALLED_ROUNDS} re-optimisations in a '
-                                f'row did not reduce the geometric violation (the last left '
-                                f'{geometric_violation:.3g}, {before_reoptimising:.3g} before '
-                                f'it); the least: '
+                                f'row cut no geometric violation by a quarter (the last left '
+                                f'{last}; {earlier} before it); the least: '
                                 f'{describe(ver, names)}')
         if not geometric:
             scale = 1.0
@@ -163,7 +174,7 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
             continue
         if reoptimise is None:
             break
-        if all(c.name in ver.between_points_only() for c in geometric):
+        if between_only:
             # Only the controller's interpolation between the points leaves the joint range
             # or enters an obstacle: no timing of the spline fixes that, denser points do.
             return _refuse_between_points(evaluator, h, sample_period, collision, check, ver,
@@ -174,7 +185,7 @@ def check_and_repair(evaluator, h, sample_period, collision=None, reoptimise=Non
                     2.0 * ver.violations[c.name] + 1e-6
         repairs.append('re-optimised with back-off on ' + ', '.join(
             f'{c.name} ({c.backoff:.3g})' for c in bad))
-        before_reoptimising = geometric_violation
+        before_reoptimising = now
         h_new = reoptimise(h)
         if h_new is None:
             message = describe(ver, names)

@@ -82,6 +82,12 @@ def _link_tables():
 _LINK_TABLES = _link_tables()
 
 
+def in_box(points, box=WORKSPACE_BOX):
+    """Mask (n,) of the points (n, 3) inside ``box`` (2, 3), with 1 nm of round-off (m)."""
+    points = np.atleast_2d(points)
+    return np.all((points >= box[0] - 1e-9) & (points <= box[1] + 1e-9), axis=-1)
+
+
 def box_containing(point, box=WORKSPACE_BOX):
     """
     Return the smallest axis-aligned box (2, 3) containing ``box`` (2, 3) and point (3,) (m).
@@ -155,8 +161,10 @@ class ValidityChecker:
 
         The robot is where it is: a measured or splice state a few millimetres outside the
         box (tracking error at its edge) must be planned from, not refused. MoveIt's
-        FixWorkspaceBounds and FixStartStateBounds adapters do the same for its planners'
-        bounds. The box grows only along the axes the start leaves it on, to the start's
+        FixStartStateBounds adapter instead moves a start up to start_state_max_bounds_error
+        beyond a joint bound onto it; moving the start here would be a jump, so the bounds
+        grow to the start. The box grows only along the axes the start leaves it on, to the
+        start's
         coordinate; goals and via points are still judged by the thesis box
         (``waypoint_verdicts``), and the joint limits and the clearance hold everywhere. The
         checker serves every leg of the request, so the slab between the box and the start is
@@ -431,9 +439,7 @@ class ValidityChecker:
     # --- Cartesian points ---------------------------------------------------------------
 
     def inside_box(self, points):
-        points = np.atleast_2d(points)
-        return np.all((points >= self.box[0] - 1e-9) & (points <= self.box[1] + 1e-9),
-                      axis=-1)
+        return in_box(points, self.box)
 
     def ik(self, points):
         """

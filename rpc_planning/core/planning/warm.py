@@ -95,7 +95,7 @@ def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21, vi
     q_way : ndarray, shape (n, 5)
 
     """
-    from rpc_planning.core.planning.validity import box_containing
+    from rpc_planning.core.planning.validity import box_containing, in_box
     if 'points' not in warm:
         return None
     k = ahead(warm)
@@ -118,9 +118,9 @@ def reuse_path(robot, collision, warm, start_q, goal, tool_angles=None, n=21, vi
     # All segments at once: n samples of every tool-tip line and of every joint-space line.
     s = np.linspace(0.0, 1.0, n)[None, :, None]
     line = (points[:-1, None] + s * (points[1:, None] - points[:-1, None])).reshape(-1, 3)
-    # The path stage's rule: the workspace box, grown to contain a start outside it.
-    box = box_containing(points[0])
-    if not np.all((line >= box[0] - 1e-9) & (line <= box[1] + 1e-9)):
+    # The path stage's rule: the workspace box, grown to contain a start outside it (here
+    # the start of these lines, the tool at start_q).
+    if not in_box(line, box_containing(points[0])).all():
         return None
     q_line = robot.inverse_kinematics(line, tool_angles=tool_angles, check=False)
     if not robot.within_limits(q_line).all():

@@ -7,7 +7,7 @@ of the link geometry < 0, touching allowed); the thesis regions play no part.
 import numpy as np
 
 from rpc_planning.core.errors import Status
-from rpc_planning.core.planning.validity import WORKSPACE_BOX
+from rpc_planning.core.planning.validity import WORKSPACE_BOX, in_box
 
 
 def check_waypoints(checker, q_way, points=None):
@@ -41,9 +41,7 @@ def check_waypoints(checker, q_way, points=None):
             return status, (f'the {which} configuration penetrates obstacle {ident!r} with the '
                             f'{link} link by {depth:.4f} m; move the {which} or the obstacle')
         # The thesis box, not the checker's: that one may have grown to contain the start.
-        if points is not None and index > 0 and not np.all(
-                (points[index] >= WORKSPACE_BOX[0] - 1e-9) &
-                (points[index] <= WORKSPACE_BOX[1] + 1e-9)):
+        if points is not None and index > 0 and not in_box(points[index])[0]:
             return Status.INVALID_GOAL, (
                 f'the {which} {np.round(points[index], 4).tolist()} lies outside the workspace '
                 f'box {WORKSPACE_BOX.tolist()} (Eq. 5.3-5.5); move it inside')
