@@ -350,9 +350,10 @@ def test_a_start_outside_the_workspace_box_is_planned_from(robot):
     assert clearance >= 0.01 - 1e-6, clearance
     # Only the axis the start leaves the box on grows, to the start's coordinate.
     checker = ValidityChecker(robot, [])
-    assert checker.contain_start(start)
+    checker.contain_start(start)
     np.testing.assert_array_equal(checker.box, grown)
-    assert not checker.contain_start(WORKSPACE_BOX.mean(axis=0))
+    checker.contain_start(WORKSPACE_BOX.mean(axis=0))     # inside: nothing grows
+    np.testing.assert_array_equal(checker.box, grown)
     # A replan spliced on while the tool is still below the box reuses the path (the same
     # grown box in warm.reuse_path; it planned anew before).
     splice = 0.01

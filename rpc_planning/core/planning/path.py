@@ -23,7 +23,7 @@ from rpc_planning.core.planning import optim
 from rpc_planning.core.planning._path_kernel import pso_search, step_evaluate
 from rpc_planning.core.errors import Status
 from rpc_planning.core.planning.regions import make_region
-from rpc_planning.core.planning.validity import WORKSPACE_BOX, ValidityChecker
+from rpc_planning.core.planning.validity import WORKSPACE_BOX, ValidityChecker, in_box
 from rpc_planning.core.planning.waypoint_verdicts import check_waypoints
 
 # Tables 6.11-6.13: path-planning populations (300 iterations, tol.cov 1e-3, tol.FP 1e-1).
@@ -157,7 +157,7 @@ def segment_clearance(robot, collision, a, b, tool_angles=None, n=21):
     """
     s = np.linspace(0.0, 1.0, n)[:, None]
     points = a + s * (np.asarray(b) - a)
-    inside = np.all((points >= WORKSPACE_BOX[0] - 1e-9) & (points <= WORKSPACE_BOX[1] + 1e-9))
+    inside = in_box(points).all()
     q = robot.inverse_kinematics(points, tool_angles=tool_angles, check=False)
     if not inside or not robot.within_limits(q).all():
         return -np.inf

@@ -33,13 +33,12 @@ COLLISION_BACKOFF_STEP = 0.05
 #: violations: m of penetration, fractions of a range or of v_min, of one order here; a
 #: check that only fails between the published points goes to that refusal instead, with
 #: its sample_period advice). When MAX_ROUNDS run out first, the last check is the answer.
-#: The back-off is not what this
-#: contact needs, via points are (pipeline._plan). A re-optimisation under a raised
-#: back-off starts infeasible and searches again (cold starts, PSO), so it may land
-#: anywhere: the slow plan of bench_slow_cases.py went 3.9 mm in, then 8.2, 8.4, 10.4, 10.1,
-#: 10.1, 9.9, 9.9 over seven re-optimisations of 1.5-1.9 s each (12 s of a 22 s plan);
-#: bench_repairs.py: 3 of 10 re-optimisations reduced the penetration. One bad round is
-#: not enough to stop: test_safety_margin's scene went 3.3 mm, 5.5, 3.7, 1.9, then clear.
+#: The back-off is not what such a contact needs, via points are (pipeline._plan). A
+#: re-optimisation under a raised back-off starts infeasible and searches again (cold
+#: starts, PSO), so it may land anywhere: the slow plan of bench_slow_cases.py went 3.9 mm
+#: in, then 8.2, 8.4, 10.4, 10.1, 10.1, 9.9, 9.9 over seven re-optimisations of 1.5-1.9 s
+#: each (12 s of a 22 s plan). One bad round is not enough to stop: test_safety_margin's
+#: scene went 3.3 mm, 5.5, 3.7, 1.9, then clear.
 STALLED = 0.75
 STALLED_ROUNDS = 2
 

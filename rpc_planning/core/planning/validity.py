@@ -157,24 +157,20 @@ class ValidityChecker:
 
     def contain_start(self, point):
         """
-        Grow :attr:`box` to contain the start tool-tip point (3,); True when it had to grow.
+        Grow :attr:`box` to contain the start tool-tip point (3,).
 
         The robot is where it is: a measured or splice state a few millimetres outside the
         box (tracking error at its edge) must be planned from, not refused. MoveIt's
         FixStartStateBounds adapter instead moves a start up to start_state_max_bounds_error
         beyond a joint bound onto it; moving the start here would be a jump, so the bounds
         grow to the start. The box grows only along the axes the start leaves it on, to the
-        start's
-        coordinate; goals and via points are still judged by the thesis box
+        start's coordinate; goals and via points are still judged by the thesis box
         (``waypoint_verdicts``), and the joint limits and the clearance hold everywhere. The
         checker serves every leg of the request, so the slab between the box and the start is
         valid for all of them; the trajectory stage does not constrain the box at all (only
         the joint limits and the clearance), as before.
         """
-        grown = box_containing(point, self.box)
-        changed = not np.array_equal(grown, self.box)
-        self.box = grown
-        return changed
+        self.box = box_containing(point, self.box)
 
     # --- configurations -----------------------------------------------------------------
 
